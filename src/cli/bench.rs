@@ -156,6 +156,8 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
         let summary = run(&sim, &mut writer, &mut NoHooks, &mut ctl).map_err(|e| e.to_string())?;
         let _ = &mut host; // callbacks of a script scene are not run by the benchmark
         let s = sim.borrow();
+        // before the comparison, which holds two more copies of the scene
+        let peak = memory("VmHWM:");
         let model = if model_steps > 0 {
             Some(study::model::compare(&s, model_steps).map_err(|e| e.to_string())?)
         } else {
@@ -173,7 +175,7 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
             steps: summary.steps,
             seconds: summary.wall_seconds,
             contacts_per_particle: 2.0 * pairs as f64 / n,
-            peak_bytes: memory("VmHWM:"),
+            peak_bytes: peak,
             baseline_bytes: baseline,
             kinetic_energy: e.kinetic,
             mean_z: zmean,
