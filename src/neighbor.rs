@@ -7,26 +7,33 @@
 //! skin/2 since the build (then no pair can have come into contact unseen).
 //!
 //! Each pair is stored once as (P, I) with P < I (storage indices), and the list is sorted by
-//! (P, I). Every particle's contact force is summed over its partners in increasing index —
-//! by a scatter over the sorted list on one thread, by a gather over each particle's adjacency on
-//! several — so the result depends only on the current state: not on the thread count or on when
-//! the list was last rebuilt (pairs out of contact add nothing).
+//! (P, I). The particles are cut into force blocks of [`FORCE_BLOCK`] consecutive indices, the
+//! unit of parallel work: block t owns the pairs whose P lies in it and scatters their forces to
+//! its own particles; a pair whose I lies in a later block (a cross pair) reaches I in a second
+//! pass, block by block. A particle's contact force is therefore the sum over its partners in
+//! increasing index, except that partners in earlier blocks come last — an order fixed by the
+//! state alone: not by the thread count or by when the list was last rebuilt (pairs out of
+//! contact add nothing).
 
 use crate::boundary::{MinImage, PeriodicBoundary};
 use crate::math::Vec3;
 use crate::particles::Particles;
 
-/// Bit set in an adjacency entry when the particle is the second (I) member of the pair.
-pub const SIDE_I: u32 = 1 << 31;
+/// Particles (consecutive storage indices) per force block.
+pub const FORCE_BLOCK: usize = 4096;
 
 #[derive(Clone, Debug, Default)]
 pub struct NeighborList {
     /// Candidate pairs (P, I) as storage indices, id(P) < id(I).
     pub pairs: Vec<[u32; 2]>,
-    /// adj[adj_start[i]..adj_start[i+1]]: pair indices incident to particle i (SIDE_I marks I),
-    /// in increasing partner index; built on demand by [`NeighborList::ensure_adjacency`].
-    pub adj_start: Vec<u32>,
-    pub adj: Vec<u32>,
+    /// Particles per force block of the index below.
+    pub block: usize,
+    /// pairs[block_pairs[t]..block_pairs[t + 1]]: the pairs whose P lies in force block t.
+    pub block_pairs: Vec<u32>,
+    /// cross[cross_start[t]..cross_start[t + 1]]: the pairs whose I lies in block t and P in an
+    /// earlier block, increasing.
+    pub cross_start: Vec<u32>,
+    pub cross: Vec<u32>,
     /// Verlet skin (m).
     pub skin: f64,
     /// Number of builds so far (diagnostics).
@@ -50,7 +57,6 @@ pub struct NeighborList {
     /// measured ([`NeighborList::check_drift`]).
     drift: f64,
     valid: bool,
-    adjacency_valid: bool,
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
@@ -252,7 +258,18 @@ impl Grid {
 
 impl NeighborList {
     pub fn new(skin: f64) -> Self {
-        NeighborList { skin, ..Default::default() }
+        NeighborList { skin, block: FORCE_BLOCK, ..Default::default() }
+    }
+
+    /// Index the pairs by force blocks unless the index is current for `n` particles.
+    pub fn ensure_blocks(&mut self, n: usize) {
+        let blocks = n.div_ceil(FORCE_BLOCK).max(1);
+        let current = self.block == FORCE_BLOCK
+            && self.block_pairs.len() == blocks + 1
+            && self.block_pairs[blocks] as usize == self.pairs.len();
+        if !current {
+            self.index_blocks(n, FORCE_BLOCK);
+        }
     }
 
     /// Force a rebuild at the next check (particles added, radii changed, state loaded).
@@ -316,7 +333,6 @@ impl NeighborList {
     pub fn build(&mut self, p: &Particles, boundaries: &[PeriodicBoundary], mi: &MinImage) {
         let n = p.len();
         self.pairs.clear();
-        self.adjacency_valid = false;
         self.builds += 1;
         self.valid = true;
         self.drift = 0.0;
@@ -421,7 +437,7 @@ impl NeighborList {
         for i in 0..n {
             self.pairs[self.cell_start[i] as usize..self.cell_start[i + 1] as usize].sort_unstable_by_key(|pr| pr[1]);
         }
-        self.adjacency_valid = false;
+        self.index_blocks(n, FORCE_BLOCK);
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with
@@ -449,35 +465,37 @@ impl NeighborList {
         }
     }
 
-    /// Build the per-particle adjacency (needed by the parallel gather) if the list changed.
-    pub fn ensure_adjacency(&mut self, n: usize) {
-        if self.adjacency_valid && self.adj_start.len() == n + 1 {
-            return;
-        }
-        self.adjacency_valid = true;
-        self.adj_start.clear();
-        self.adj_start.resize(n + 1, 0);
+    /// Index the sorted pairs by force blocks of `block` particles: each block's own pairs
+    /// (by P) and its cross pairs (by I, P in an earlier block), a counting sort in pair order.
+    pub(crate) fn index_blocks(&mut self, n: usize, block: usize) {
+        let blocks = n.div_ceil(block).max(1);
+        self.block = block;
+        self.block_pairs.clear();
+        self.block_pairs.resize(blocks + 1, 0);
+        self.cross_start.clear();
+        self.cross_start.resize(blocks + 1, 0);
         for pr in &self.pairs {
-            self.adj_start[pr[0] as usize + 1] += 1;
-            self.adj_start[pr[1] as usize + 1] += 1;
+            let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
+            self.block_pairs[tp + 1] += 1;
+            if ti != tp {
+                self.cross_start[ti + 1] += 1;
+            }
         }
-        for i in 0..n {
-            self.adj_start[i + 1] += self.adj_start[i];
+        for t in 0..blocks {
+            self.block_pairs[t + 1] += self.block_pairs[t];
+            self.cross_start[t + 1] += self.cross_start[t];
         }
-        self.adj.clear();
-        self.adj.resize(self.adj_start[n] as usize, 0);
-        // pairs are sorted by (P, I): for particle i, first the pairs where it is I (partners
-        // P < i, in increasing order), then those where it is P (partners I > i, increasing)
-        let mut fill: Vec<u32> = self.adj_start[..n].to_vec();
+        self.cross.clear();
+        self.cross.resize(self.cross_start[blocks] as usize, 0);
+        let fill = &mut self.fill;
+        fill.clear();
+        fill.extend_from_slice(&self.cross_start[..blocks]);
         for (k, pr) in self.pairs.iter().enumerate() {
-            let i = pr[1] as usize;
-            self.adj[fill[i] as usize] = k as u32 | SIDE_I;
-            fill[i] += 1;
-        }
-        for (k, pr) in self.pairs.iter().enumerate() {
-            let i = pr[0] as usize;
-            self.adj[fill[i] as usize] = k as u32;
-            fill[i] += 1;
+            let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
+            if ti != tp {
+                self.cross[fill[ti] as usize] = k as u32;
+                fill[ti] += 1;
+            }
         }
     }
 }
@@ -532,18 +550,23 @@ mod tests {
                 }
             }
             assert_eq!(got, want, "periodic={periodic}");
-            // adjacency lists are sorted by partner index and complete
-            nl.ensure_adjacency(p.len());
-            for i in 0..p.len() {
-                let seg = &nl.adj[nl.adj_start[i] as usize..nl.adj_start[i + 1] as usize];
-                let partners: Vec<u32> = seg
+            // blocks of 50 particles: each block's pairs are those with P in it, its cross
+            // pairs exactly those with I in it and P before it, in pair order
+            nl.index_blocks(p.len(), 50);
+            let blocks = p.len().div_ceil(50);
+            assert_eq!(nl.block_pairs.len(), blocks + 1);
+            for t in 0..blocks {
+                let own = &want[nl.block_pairs[t] as usize..nl.block_pairs[t + 1] as usize];
+                assert!(own.iter().all(|pr| pr[0] as usize / 50 == t));
+                let cross: Vec<usize> = nl.cross[nl.cross_start[t] as usize..nl.cross_start[t + 1] as usize]
                     .iter()
-                    .map(|&e| {
-                        let pr = nl.pairs[(e & !SIDE_I) as usize];
-                        if e & SIDE_I != 0 { pr[0] } else { pr[1] }
-                    })
+                    .map(|&k| k as usize)
                     .collect();
-                assert!(partners.windows(2).all(|w| w[0] < w[1]));
+                let expect: Vec<usize> = (0..want.len())
+                    .filter(|&k| want[k][1] as usize / 50 == t && want[k][0] as usize / 50 != t)
+                    .collect();
+                assert!(!expect.is_empty() || t == 0);
+                assert_eq!(cross, expect, "block {t}");
             }
         }
     }

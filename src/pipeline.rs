@@ -24,7 +24,6 @@ use crate::boundary::MinImage;
 use crate::contact::{History, friction, normal};
 use crate::error::Result;
 use crate::math::{Quat, Vec3};
-use crate::neighbor::SIDE_I;
 use crate::simulation::{Model, Simulation, WallContact};
 use crate::species::ContactParams;
 use crate::walls::Wall;
@@ -534,13 +533,15 @@ impl Simulation {
         merge_runs(out, runs, &mut c.prev_wall_contacts);
     }
 
+    /// Contact forces of all candidate pairs, force block by force block (see
+    /// [`crate::neighbor`]): each block computes its own pairs and adds them to its particles,
+    /// keeping the force on I of a cross pair in the pair buffer; then each block adds the cross
+    /// pairs that reach it. Blocks run in parallel when the scene is large; the sums are the same.
     fn pair_pass<const FRICTION: bool, const PERIODIC: bool>(&mut self, mi: &MinImage) {
+        let n = self.particles.len();
         let parallel = rayon::current_num_threads() > 1
-            && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs
-                || self.particles.len() >= self.parallel.min_particles);
-        if parallel {
-            self.contacts.neighbors.ensure_adjacency(self.particles.len());
-        }
+            && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
+        self.contacts.neighbors.ensure_blocks(n);
         let p = &mut self.particles;
         let c = &mut self.contacts;
         let ctx = PairCtx {
@@ -555,62 +556,123 @@ impl Simulation {
             mi,
             dt: self.time_step,
         };
-        let pairs = &c.neighbors.pairs;
-        let mut out = PairOut {
-            force: &mut c.pair_force,
-            touch: &mut c.pair_touch,
-            hist: &mut c.pair_hist,
-            torque: &mut c.pair_torque,
+        let nb = &c.neighbors;
+        let whole = Block {
+            first: 0,
+            force: &mut p.force,
+            torque: &mut p.torque,
+            pairs: &nb.pairs,
+            out: PairOut {
+                force: &mut c.pair_force,
+                touch: &mut c.pair_touch,
+                hist: &mut c.pair_hist,
+                torque: &mut c.pair_torque,
+            },
         };
-        if !parallel {
-            // one pass over the pairs, sorted by (P, I): adding F to P and −F to I in this order
-            // gives every particle the same sum, in the same order, as the parallel gather
-            ctx.pairs::<FRICTION, PERIODIC>(pairs, out.reborrow(), Some((&mut p.force, &mut p.torque)));
+        let blocks = nb.block_pairs.len() - 1;
+        let own = |b: Block| ctx.pairs::<FRICTION, PERIODIC>(b.pairs, b.out, Some((b.force, b.torque, b.first)));
+        whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
+        if nb.cross.is_empty() {
             return;
         }
-        // pass 1: every candidate pair once, into the pair buffers
-        let PairOut { force, touch, hist, torque } = out;
-        if FRICTION {
-            pairs
-                .par_chunks(CHUNK)
-                .zip(force.par_chunks_mut(CHUNK))
-                .zip(touch.par_chunks_mut(CHUNK))
-                .zip(hist.par_chunks_mut(CHUNK))
-                .zip(torque.par_chunks_mut(CHUNK))
-                .for_each(|((((pr, force), touch), hist), torque)| {
-                    ctx.pairs::<true, PERIODIC>(pr, PairOut { force, touch, hist, torque }, None)
-                });
-        } else {
-            pairs.par_chunks(CHUNK).zip(force.par_chunks_mut(CHUNK)).zip(touch.par_chunks_mut(CHUNK)).for_each(
-                |((pr, force), touch)| {
-                    ctx.pairs::<false, PERIODIC>(pr, PairOut { force, touch, hist: &mut [], torque: &mut [] }, None)
-                },
-            );
-        }
-        // pass 2: every particle adds its pairs in increasing partner index
-        let (adj_start, adj) = (&c.neighbors.adj_start, &c.neighbors.adj);
         let (pf, pt, tq) = (&c.pair_force, &c.pair_touch, &c.pair_torque);
-        p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK)).enumerate().for_each(|(ci, (f, t))| {
-            for (o, (f, t)) in f.iter_mut().zip(t.iter_mut()).enumerate() {
-                let i = ci * CHUNK + o;
-                for &entry in &adj[adj_start[i] as usize..adj_start[i + 1] as usize] {
-                    let k = (entry & !SIDE_I) as usize;
-                    if pt[k] {
-                        if entry & SIDE_I == 0 {
-                            *f += pf[k];
-                            if FRICTION {
-                                *t += tq[k][0];
-                            }
-                        } else {
-                            *f -= pf[k];
-                            if FRICTION {
-                                *t += tq[k][1];
-                            }
-                        }
+        let cross = |t: usize, force: &mut [Vec3], torque: &mut [Vec3]| {
+            let first = t * nb.block;
+            for &k in &nb.cross[nb.cross_start[t] as usize..nb.cross_start[t + 1] as usize] {
+                let k = k as usize;
+                if pt[k] {
+                    let i = nb.pairs[k][1] as usize - first;
+                    force[i] -= pf[k];
+                    if FRICTION {
+                        torque[i] += tq[k][1];
                     }
                 }
             }
-        });
+        };
+        let size = nb.block;
+        if parallel {
+            p.force
+                .par_chunks_mut(size)
+                .zip(p.torque.par_chunks_mut(size))
+                .enumerate()
+                .for_each(|(t, (f, tq))| cross(t, f, tq));
+        } else {
+            for (t, (f, tq)) in p.force.chunks_mut(size).zip(p.torque.chunks_mut(size)).enumerate() {
+                cross(t, f, tq);
+            }
+        }
+    }
+}
+
+/// One force block's share of the pair pass: its particles' forces and torques (from particle
+/// `first` on), its pairs and their buffers.
+struct Block<'a> {
+    first: usize,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    pairs: &'a [[u32; 2]],
+    out: PairOut<'a>,
+}
+
+impl<'a> Block<'a> {
+    /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), splitting in halves
+    /// that run in parallel (with `parallel`) or one after the other.
+    fn for_each(
+        self,
+        range: std::ops::Range<usize>,
+        size: usize,
+        starts: &[u32],
+        parallel: bool,
+        f: &(impl Fn(Block) + Sync),
+    ) {
+        if range.len() <= 1 {
+            f(self);
+            return;
+        }
+        let mid = range.start + range.len() / 2;
+        let particles = (mid * size - self.first).min(self.force.len());
+        let (left, right) = self.split(particles, (starts[mid] - starts[range.start]) as usize);
+        if parallel {
+            rayon::join(
+                || left.for_each(range.start..mid, size, starts, true, f),
+                || right.for_each(mid..range.end, size, starts, true, f),
+            );
+        } else {
+            left.for_each(range.start..mid, size, starts, false, f);
+            right.for_each(mid..range.end, size, starts, false, f);
+        }
+    }
+
+    /// Split after `particles` particles and `pairs` pairs.
+    fn split(self, particles: usize, pairs: usize) -> (Block<'a>, Block<'a>) {
+        fn cut<T>(s: &mut [T], k: usize) -> (&mut [T], &mut [T]) {
+            // the friction buffers are empty without friction
+            if s.is_empty() { (&mut [], &mut []) } else { s.split_at_mut(k) }
+        }
+        let (fa, fb) = self.force.split_at_mut(particles);
+        let (ta, tb) = self.torque.split_at_mut(particles);
+        let (pa, pb) = self.pairs.split_at(pairs);
+        let PairOut { force, touch, hist, torque } = self.out;
+        let (oa, ob) = force.split_at_mut(pairs);
+        let (ua, ub) = touch.split_at_mut(pairs);
+        let (ha, hb) = cut(hist, pairs);
+        let (qa, qb) = cut(torque, pairs);
+        (
+            Block {
+                first: self.first,
+                force: fa,
+                torque: ta,
+                pairs: pa,
+                out: PairOut { force: oa, touch: ua, hist: ha, torque: qa },
+            },
+            Block {
+                first: self.first + particles,
+                force: fb,
+                torque: tb,
+                pairs: pb,
+                out: PairOut { force: ob, touch: ub, hist: hb, torque: qb },
+            },
+        )
     }
 }
 
@@ -645,12 +707,6 @@ struct PairOut<'a> {
     torque: &'a mut [[Vec3; 2]],
 }
 
-impl PairOut<'_> {
-    fn reborrow(&mut self) -> PairOut<'_> {
-        PairOut { force: self.force, touch: self.touch, hist: self.hist, torque: self.torque }
-    }
-}
-
 /// Read-only inputs of the pair kernel.
 struct PairCtx<'a> {
     pos: &'a [Vec3],
@@ -666,14 +722,15 @@ struct PairCtx<'a> {
 }
 
 impl PairCtx<'_> {
-    /// Contact forces of a run of pairs into `out`; with `scatter`, also added to the particles
-    /// (F on P, −F on I) in pair order.
+    /// Contact forces of a run of pairs into `out`; with `scatter` = (forces, torques, first),
+    /// also added in pair order to the particles those slices hold from particle `first` on: F on
+    /// P, −F on I where I is among them.
     #[inline]
     fn pairs<const FRICTION: bool, const PERIODIC: bool>(
         &self,
         pairs: &[[u32; 2]],
         out: PairOut,
-        mut scatter: Option<(&mut [Vec3], &mut [Vec3])>,
+        mut scatter: Option<(&mut [Vec3], &mut [Vec3], usize)>,
     ) {
         for (k, pr) in pairs.iter().enumerate() {
             let (a, b) = (pr[0] as usize, pr[1] as usize);
@@ -692,12 +749,17 @@ impl PairCtx<'_> {
                         out.hist[k] = hist;
                         out.torque[k] = tq;
                     }
-                    if let Some((force, torque)) = scatter.as_mut() {
+                    if let Some((force, torque, first)) = scatter.as_mut() {
+                        let (a, b) = (a - *first, b - *first);
                         force[a] += f;
-                        force[b] -= f;
                         if FRICTION {
                             torque[a] += tq[0];
-                            torque[b] += tq[1];
+                        }
+                        if b < force.len() {
+                            force[b] -= f;
+                            if FRICTION {
+                                torque[b] += tq[1];
+                            }
                         }
                     }
                 }

@@ -89,7 +89,7 @@ fn tangential_history_survives_crossing_the_boundary() {
 /// A few thousand particles settling on a floor in a periodic box (enough for the parallel path).
 fn settle_scene() -> Simulation {
     let mut sim = Simulation::new("settle");
-    let n = 16;
+    let n = 17; // 4913 particles: two force blocks
     let spacing = 2.5e-3;
     let l = n as f64 * spacing;
     sim.domain_max = vec3(l, l, 10.0 * l);
@@ -122,7 +122,7 @@ fn run_with_threads(threads: usize, steps: usize) -> Simulation {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let mut sim = settle_scene();
-        // parallel passes even for this small scene (one thread scatters, two gather)
+        // parallel passes even for this small scene
         sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
         sim.prepare().unwrap();
         for _ in 0..steps {

@@ -266,10 +266,16 @@ fn model_cell(r: &BenchResult) -> String {
 }
 
 pub fn main(args: BenchArgs) -> i32 {
-    if let Err(e) = super::run::set_threads(args.threads) {
-        eprintln!("{e}");
-        return e.code();
+    match super::run::in_pool(args.threads, || bench(&args)) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("{e}");
+            e.code()
+        }
     }
+}
+
+fn bench(args: &BenchArgs) -> i32 {
     if args.child {
         let Some(scene) = args.scenes.first() else {
             eprintln!("--child needs a scene");
@@ -300,7 +306,7 @@ pub fn main(args: BenchArgs) -> i32 {
             continue;
         }
         eprintln!("running {scene} ...");
-        match run_child(scene, &args) {
+        match run_child(scene, args) {
             Ok(r) => {
                 eprintln!(
                     "  {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",

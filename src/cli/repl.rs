@@ -588,10 +588,16 @@ fn history_path() -> Option<PathBuf> {
 }
 
 pub fn main(args: ReplArgs) -> i32 {
-    if let Err(e) = super::run::set_threads(args.threads) {
-        eprintln!("{e}");
-        return e.code();
+    match super::run::in_pool(args.threads, || repl(&args)) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("{e}");
+            e.code()
+        }
     }
+}
+
+fn repl(args: &ReplArgs) -> i32 {
     let interrupt = Arc::new(Interrupt::default());
     interrupt.install();
     let mut session = match ReplSession::new(args.script.as_deref(), &args.opts, interrupt) {

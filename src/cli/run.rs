@@ -59,7 +59,7 @@ fn stop_flag() -> Arc<AtomicBool> {
 }
 
 pub fn main(args: RunArgs) -> i32 {
-    match execute(&args) {
+    match in_pool(args.threads, || execute(&args)).and_then(|r| r) {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("{e}");
@@ -92,19 +92,25 @@ impl std::fmt::Display for Failure {
     }
 }
 
-/// Configure rayon's global pool once.
-pub fn set_threads(n: Option<usize>) -> Result<(), Failure> {
-    if let Some(n) = n {
-        if n == 0 {
-            return Err(Failure::script("--threads must be at least 1"));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .map_err(|e| Failure::run(format!("cannot start {n} threads: {e}")))?;
+/// Run `body` on a thread of a rayon pool of `n` threads (all cores if `None`). The stepping
+/// loop then runs on a pool thread: a parallel pass hands half its work to the other threads
+/// and takes part itself, instead of waking the whole pool from outside and sleeping (which on
+/// two cores left three threads competing for them, and made 2 threads slower than 1).
+pub fn in_pool<R: Send>(n: Option<usize>, body: impl FnOnce() -> R + Send) -> Result<R, Failure> {
+    if n == Some(0) {
+        return Err(Failure::script("--threads must be at least 1"));
     }
-    Ok(())
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n.unwrap_or(0))
+        // the script interpreter recurses; give it the stack a main thread has
+        .stack_size(SCRIPT_STACK)
+        .build()
+        .map_err(|e| Failure::run(format!("cannot start {} threads: {e}", n.unwrap_or(0))))?;
+    Ok(pool.install(body))
 }
+
+/// Stack of the thread that runs scripts and steps, bytes.
+const SCRIPT_STACK: usize = 16 << 20;
 
 /// Load a script and apply the command-line settings to its simulation.
 pub fn load(
@@ -155,7 +161,6 @@ pub fn load(
 }
 
 fn execute(args: &RunArgs) -> Result<(), Failure> {
-    set_threads(args.threads)?;
     let mut host = load(&args.script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
     let out = host.out_dir();
     let mut writer = OutputWriter::new(&out).appending(args.restart.is_some());
