@@ -45,7 +45,7 @@ pub struct HostContext {
 /// the script.
 #[derive(Debug, Default)]
 pub struct Origins {
-    pub particles: HashMap<usize, String>,
+    pub particles: ParticleOrigins,
     pub walls: HashMap<usize, String>,
     pub boundaries: Vec<String>,
 }
@@ -68,8 +68,8 @@ impl Origins {
         let mut out = Vec::new();
         if let Some(rest) = param.strip_prefix("particles ").or_else(|| param.strip_prefix("particle ")) {
             for id in ids(rest) {
-                if let Some(o) = self.particles.get(&id) {
-                    out.push((format!("particle {id}"), o.as_str()));
+                if let Some(o) = self.particles.get(id) {
+                    out.push((format!("particle {id}"), o));
                 }
             }
         } else if let Some(rest) = param.strip_prefix("wall ") {
@@ -82,6 +82,40 @@ impl Origins {
             out.extend(self.boundaries.iter().map(|o| ("periodic boundary".to_string(), o.as_str())));
         }
         out
+    }
+}
+
+/// The origin of each particle by id, 4 bytes a particle: an index into the distinct
+/// `file:line` strings (a million particles from one loop share one string).
+#[derive(Debug, Default)]
+pub struct ParticleOrigins {
+    site_of: Vec<u32>,
+    sites: Vec<String>,
+    index: HashMap<String, u32>,
+}
+
+impl ParticleOrigins {
+    const NONE: u32 = u32::MAX;
+
+    pub fn insert(&mut self, id: usize, site: String) {
+        let next = self.sites.len() as u32;
+        let k = *self.index.entry(site).or_insert_with_key(|s| {
+            self.sites.push(s.clone());
+            next
+        });
+        if self.site_of.len() <= id {
+            self.site_of.resize(id + 1, Self::NONE);
+        }
+        self.site_of[id] = k;
+    }
+
+    pub fn get(&self, id: usize) -> Option<&str> {
+        let k = *self.site_of.get(id)?;
+        self.sites.get(k as usize).map(String::as_str)
+    }
+
+    pub fn clear(&mut self) {
+        *self = ParticleOrigins::default();
     }
 }
 
