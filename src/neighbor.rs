@@ -18,6 +18,11 @@
 use crate::boundary::{MinImage, PeriodicBoundary};
 use crate::math::Vec3;
 use crate::particles::Particles;
+use rayon::prelude::*;
+
+/// Tasks of the parallel candidate search per thread (tasks are cut by particle count; more
+/// than one a thread evens out the cost per particle).
+const SEARCH_TASKS_PER_THREAD: usize = 4;
 
 /// Particles (consecutive storage indices) per force block.
 pub const FORCE_BLOCK: usize = 4096;
@@ -60,10 +65,77 @@ pub struct NeighborList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
-    scratch: Vec<[u32; 2]>,
+    /// Buffers of the candidate search, one per task.
+    search: Vec<SearchBuf>,
+    /// First cell of each search task, and the end.
+    task_cells: Vec<usize>,
     fill: Vec<u32>,
+}
+
+/// What one task of the candidate search reuses between builds: the pairs it found, its
+/// stencil, and the particles of the current stencil (index, position, radius + skin, same cell).
+#[derive(Clone, Debug, Default)]
+struct SearchBuf {
+    pairs: Vec<[u32; 2]>,
     stencil: Vec<usize>,
     candidates: Vec<(u32, Vec3, f64, bool)>,
+}
+
+/// The inputs of the candidate search: particles sorted into the cells of the grid.
+struct Search<'a> {
+    grid: &'a Grid,
+    table: &'a [Vec<[usize; 3]>; 3],
+    half: bool,
+    skin: f64,
+    cell_start: &'a [u32],
+    sorted: &'a [u32],
+    p: &'a Particles,
+    mi: &'a MinImage,
+}
+
+impl Search<'_> {
+    /// The candidate pairs of the cells `cells` (flat indices, x fastest) with the cells of their
+    /// stencils, each pair once, into `buf.pairs` as (min, max).
+    fn run(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
+        let SearchBuf { pairs, stencil, candidates } = buf;
+        pairs.clear();
+        let (grid, p, half) = (self.grid, self.p, self.half);
+        for c in cells {
+            let (s0, e0) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            if s0 == e0 {
+                continue;
+            }
+            let (cx, cy, cz) = (c % grid.n[0], (c / grid.n[0]) % grid.n[1], c / (grid.n[0] * grid.n[1]));
+            if half {
+                grid.half_stencil(self.table, [cx, cy, cz], stencil);
+            } else {
+                grid.stencil(cx, cy, cz, false, stencil);
+            }
+            // the candidates of this cell's stencil, gathered once
+            candidates.clear();
+            for &c2 in stencil.iter() {
+                let (s1, e1) = (self.cell_start[c2] as usize, self.cell_start[c2 + 1] as usize);
+                for &b in &self.sorted[s1..e1] {
+                    candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.skin, c2 == c));
+                }
+            }
+            for &a in &self.sorted[s0..e0] {
+                let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
+                for &(b, xb, reach_b, same_cell) in candidates.iter() {
+                    // within the own cell (or with the full stencil) take each pair once
+                    if (same_cell || !half) && b <= a {
+                        continue;
+                    }
+                    let mut d = xa - xb;
+                    self.mi.apply(&mut d);
+                    let reach = ra + reach_b;
+                    if d.norm_squared() < reach * reach {
+                        pairs.push(if a < b { [a, b] } else { [b, a] });
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Squared distance between x and a stored build position; the minimum image only for particles
@@ -329,8 +401,9 @@ impl NeighborList {
         h * h
     }
 
-    /// Rebuild the list from the current positions.
-    pub fn build(&mut self, p: &Particles, boundaries: &[PeriodicBoundary], mi: &MinImage) {
+    /// Rebuild the list from the current positions (the candidate search on rayon's threads
+    /// with `parallel`; the list is the same).
+    pub fn build(&mut self, p: &Particles, boundaries: &[PeriodicBoundary], mi: &MinImage, parallel: bool) {
         let n = p.len();
         self.pairs.clear();
         self.builds += 1;
@@ -368,68 +441,45 @@ impl NeighborList {
         }
 
         // every pair once, from the half stencil (the own cell and its 13 forward neighbours; all
-        // neighbours when a short periodic axis makes −1 and +1 the same cell) ...
-        let half = grid.half_stencil_ok();
-        let skin = self.skin;
-        let mut stencil = std::mem::take(&mut self.stencil);
+        // neighbours when a short periodic axis makes −1 and +1 the same cell), in tasks of about
+        // equal numbers of particles over runs of cells ...
         let table = grid.neighbour_table();
-        let mut candidates = std::mem::take(&mut self.candidates);
-        self.scratch.clear();
-        for cz in 0..grid.n[2] {
-            for cy in 0..grid.n[1] {
-                for cx in 0..grid.n[0] {
-                    let c = (cz * grid.n[1] + cy) * grid.n[0] + cx;
-                    let (s0, e0) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                    if s0 == e0 {
-                        continue;
-                    }
-                    if half {
-                        grid.half_stencil(&table, [cx, cy, cz], &mut stencil);
-                    } else {
-                        grid.stencil(cx, cy, cz, false, &mut stencil);
-                    }
-                    // the candidates of this cell's stencil, gathered once
-                    candidates.clear();
-                    for &c2 in &stencil {
-                        let (s1, e1) = (self.cell_start[c2] as usize, self.cell_start[c2 + 1] as usize);
-                        for &b in &self.sorted[s1..e1] {
-                            candidates.push((b, p.pos[b as usize], p.radius[b as usize] + skin, c2 == c));
-                        }
-                    }
-                    for &a in &self.sorted[s0..e0] {
-                        let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
-                        for &(b, xb, reach_b, same_cell) in &candidates {
-                            // within the own cell (or with the full stencil) take each pair once
-                            if (same_cell || !half) && b <= a {
-                                continue;
-                            }
-                            let mut d = xa - xb;
-                            mi.apply(&mut d);
-                            let reach = ra + reach_b;
-                            if d.norm_squared() < reach * reach {
-                                self.scratch.push(if a < b { [a, b] } else { [b, a] });
-                            }
-                        }
-                    }
-                }
-            }
+        let search = Search {
+            grid: &grid,
+            table: &table,
+            half: grid.half_stencil_ok(),
+            skin: self.skin,
+            cell_start: &self.cell_start,
+            sorted: &self.sorted,
+            p,
+            mi,
+        };
+        let tasks = if parallel { SEARCH_TASKS_PER_THREAD * rayon::current_num_threads() } else { 1 };
+        self.search.resize_with(tasks, SearchBuf::default);
+        self.task_cells.clear();
+        self.task_cells.extend((0..tasks).map(|k| self.cell_start.partition_point(|&s| (s as usize) < k * n / tasks)));
+        self.task_cells.push(ncell);
+        let bounds = &self.task_cells;
+        if parallel {
+            self.search.par_iter_mut().enumerate().for_each(|(k, buf)| search.run(bounds[k]..bounds[k + 1], buf));
+        } else {
+            search.run(0..ncell, &mut self.search[0]);
         }
-        self.stencil = stencil;
-        self.candidates = candidates;
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
+        let found = &self.search[..tasks];
         self.cell_start.clear();
         self.cell_start.resize(n + 1, 0);
-        for pr in &self.scratch {
+        for pr in found.iter().flat_map(|b| &b.pairs) {
             self.cell_start[pr[0] as usize + 1] += 1;
         }
         for i in 0..n {
             self.cell_start[i + 1] += self.cell_start[i];
         }
-        self.pairs.resize(self.scratch.len(), [0, 0]);
+        self.pairs.resize(self.cell_start[n] as usize, [0, 0]);
         self.fill.clear();
         self.fill.extend_from_slice(&self.cell_start);
         let fill = &mut self.fill;
-        for pr in &self.scratch {
+        for pr in found.iter().flat_map(|b| &b.pairs) {
             let slot = &mut fill[pr[0] as usize];
             self.pairs[*slot as usize] = *pr;
             *slot += 1;
@@ -532,11 +582,12 @@ mod tests {
     #[test]
     fn finds_exactly_the_brute_force_pairs() {
         let p = lattice(7, 1.0, 0.55);
-        for periodic in [false, true] {
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        for (periodic, parallel) in [(false, false), (true, false), (false, true), (true, true)] {
             let b = if periodic { vec![PeriodicBoundary::new(Vec3::x(), -0.5, 6.5).unwrap()] } else { vec![] };
             let mi = MinImage::from_boundaries(&b);
             let mut nl = NeighborList::new(0.1);
-            nl.build(&p, &b, &mi);
+            two.install(|| nl.build(&p, &b, &mi, parallel));
             let got: Vec<[u32; 2]> = nl.pairs.clone();
             assert!(got.windows(2).all(|w| w[0] < w[1]), "pairs sorted by (P, I)");
             let mut want = Vec::new();
@@ -549,7 +600,7 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(got, want, "periodic={periodic}");
+            assert_eq!(got, want, "periodic={periodic} parallel={parallel}");
             // blocks of 50 particles: each block's pairs are those with P in it, its cross
             // pairs exactly those with I in it and P before it, in pair order
             nl.index_blocks(p.len(), 50);
@@ -610,7 +661,7 @@ mod tests {
         let mut one = Particles::default();
         one.push(&ParticleData { radius: 0.4, ..Default::default() }, 1.0, 1.0);
         let mut nl = NeighborList::new(0.1);
-        nl.build(&one, &[], &MinImage::default());
+        nl.build(&one, &[], &MinImage::default(), false);
         assert!(nl.pairs.is_empty() && nl.cell_of.is_empty() && nl.cell_start.is_empty());
     }
 
@@ -622,7 +673,7 @@ mod tests {
         let mut p = lattice(5, 1.0, 0.45);
         let mi = MinImage::default();
         let mut nl = NeighborList::new(0.2);
-        nl.build(&p, &[], &mi);
+        nl.build(&p, &[], &mi, false);
         let mut start = p.pos.clone();
         let dt = 1e-3;
         let mut state = 7u64;
@@ -649,7 +700,7 @@ mod tests {
             }
             if rebuild {
                 assert!(nl.needs_rebuild(&p, &mi), "step {step}: rebuild only when a particle moved far");
-                nl.build(&p, &[], &mi);
+                nl.build(&p, &[], &mi, false);
                 start.clone_from(&p.pos);
                 rebuilds += 1;
             } else {

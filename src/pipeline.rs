@@ -366,7 +366,8 @@ impl Simulation {
                 }
             }
         }
-        c.neighbors.build(p, &self.boundaries, mi);
+        let parallel = p.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+        c.neighbors.build(p, &self.boundaries, mi, parallel);
         // a particle moves less than skin/2 before the next build, so a static wall farther than
         // r + skin/2 cannot touch it; moving walls are always candidates
         let reach = 0.5 * c.neighbors.skin;
