@@ -993,7 +993,7 @@ impl ParticleCtx<'_> {
                 }
                 if explicit {
                     x += v * dt;
-                    drift2 = drift2.max(v.norm_squared());
+                    drift2 = max_nan_blind(drift2, v.norm_squared());
                     v += f * (im * before);
                 } else {
                     v += f * (im * before);
@@ -1016,7 +1016,7 @@ impl ParticleCtx<'_> {
                 pos[o] = x;
                 vel[o] = v;
                 let v2 = v.norm_squared();
-                max2 = max2.max(v2);
+                max2 = max_nan_blind(max2, v2);
                 // a NaN or ∞ anywhere makes the sum non-finite
                 sum2 += v2;
             }
@@ -1038,8 +1038,20 @@ impl ParticleCtx<'_> {
         out.speeds = SpeedStats { max2, sum2 };
         // velocity Verlet and symplectic Euler drift with the new velocity
         out.drift2 = if explicit { drift2 } else { max2 };
+        if !sum2.is_finite() {
+            // a NaN speed is blind to the maxima: let the drift bound fail, so the displacements
+            // are measured (where a NaN counts as moved)
+            out.drift2 = f64::INFINITY;
+        }
         out
     }
+}
+
+/// max(a, b) as one `maxsd`: a NaN b leaves a (f64::max's NaN handling is a chain of several
+/// instructions, and the maxima run through every iteration of the particle pass).
+#[inline(always)]
+fn max_nan_blind(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
 }
 
 /// Read-only inputs of a particle-wall contact.
