@@ -463,7 +463,8 @@ impl Simulation {
     /// Forces of the walls, added to the body forces wall by wall: each wall's candidate
     /// particles (or every particle for a moving wall), then the particles a periodic boundary
     /// moved since the build, against every wall. The contacts are recorded sorted by
-    /// (particle, wall), which is where friction finds their springs the next step.
+    /// (particle, wall), which is where friction finds their springs the next step — or, without
+    /// friction and wrapped particles, by (wall, particle), the order they were found in.
     fn wall_pass<const FRICTION: bool>(&mut self) {
         let c = &mut self.contacts;
         std::mem::swap(&mut c.wall_contacts, &mut c.prev_wall_contacts);
@@ -531,7 +532,11 @@ impl Simulation {
             }
         }
         runs.push((start, out.len()));
-        merge_runs(out, runs, &mut c.prev_wall_contacts);
+        // without friction nothing looks a contact up, and each wall's run is already in particle
+        // order (its force sum too): the merge is needed only for friction or wrapped particles
+        if FRICTION || start < out.len() {
+            merge_runs(out, runs, &mut c.prev_wall_contacts);
+        }
     }
 
     /// Contact forces of all candidate pairs, force block by force block (see
@@ -571,7 +576,7 @@ impl Simulation {
             },
         };
         let blocks = nb.block_pairs.len() - 1;
-        let own = |b: Block| ctx.pairs::<FRICTION, PERIODIC>(b.pairs, b.out, Some((b.force, b.torque, b.first)));
+        let own = |b: Block| ctx.pairs::<FRICTION, PERIODIC>(b.pairs, b.out, b.force, b.torque, b.first);
         whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
         if nb.cross.is_empty() {
             return;
@@ -700,6 +705,14 @@ fn merge_runs(list: &mut Vec<WallContact>, runs: &mut [(usize, usize)], spare: &
     std::mem::swap(list, spare);
 }
 
+/// Store a torque sum (only with friction; without, torques are not touched).
+#[inline(always)]
+fn tp_store<const FRICTION: bool>(torque: &mut [Vec3], i: usize, t: Vec3) {
+    if FRICTION {
+        torque[i] = t;
+    }
+}
+
 /// The per-pair results of a force evaluation (hist and torque are empty without friction).
 struct PairOut<'a> {
     force: &'a mut [Vec3],
@@ -723,48 +736,66 @@ struct PairCtx<'a> {
 }
 
 impl PairCtx<'_> {
-    /// Contact forces of a run of pairs into `out`; with `scatter` = (forces, torques, first),
-    /// also added in pair order to the particles those slices hold from particle `first` on: F on
-    /// P, −F on I where I is among them.
+    /// Contact forces of a run of pairs into `out`, and added in pair order to the particles
+    /// that `force` and `torque` hold from particle `first` on: F on P, −F on I where I is among
+    /// them. The pairs are sorted by P, so P's sum is carried in registers from its first pair to
+    /// its last (the same additions in the same order as through memory, without a store and a
+    /// reload per pair).
     #[inline]
     fn pairs<const FRICTION: bool, const PERIODIC: bool>(
         &self,
         pairs: &[[u32; 2]],
         out: PairOut,
-        mut scatter: Option<(&mut [Vec3], &mut [Vec3], usize)>,
+        force: &mut [Vec3],
+        torque: &mut [Vec3],
+        first: usize,
     ) {
+        // the particle whose sums are in (fp, tp), or none yet
+        let mut cur = usize::MAX;
+        let (mut fp, mut tp) = (Vec3::zeros(), Vec3::zeros());
         for (k, pr) in pairs.iter().enumerate() {
             let (a, b) = (pr[0] as usize, pr[1] as usize);
             let mut hist = if FRICTION { out.hist[k] } else { History::default() };
-            match self.pair::<FRICTION, PERIODIC>(a, b, &mut hist) {
-                None => {
-                    out.touch[k] = false;
-                    if FRICTION {
-                        out.hist[k] = History::default();
-                    }
+            let Some((f, tq)) = self.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
+                out.touch[k] = false;
+                if FRICTION {
+                    out.hist[k] = History::default();
                 }
-                Some((f, tq)) => {
-                    out.touch[k] = true;
-                    out.force[k] = f;
-                    if FRICTION {
-                        out.hist[k] = hist;
-                        out.torque[k] = tq;
-                    }
-                    if let Some((force, torque, first)) = scatter.as_mut() {
-                        let (a, b) = (a - *first, b - *first);
-                        force[a] += f;
-                        if FRICTION {
-                            torque[a] += tq[0];
-                        }
-                        if b < force.len() {
-                            force[b] -= f;
-                            if FRICTION {
-                                torque[b] += tq[1];
-                            }
-                        }
-                    }
+                continue;
+            };
+            out.touch[k] = true;
+            out.force[k] = f;
+            if FRICTION {
+                out.hist[k] = hist;
+                out.torque[k] = tq;
+            }
+            let (a, b) = (a - first, b - first);
+            if a != cur {
+                if cur != usize::MAX {
+                    force[cur] = fp;
+                    tp_store::<FRICTION>(torque, cur, tp);
+                }
+                cur = a;
+                fp = force[a];
+                if FRICTION {
+                    tp = torque[a];
                 }
             }
+            fp += f;
+            if FRICTION {
+                tp += tq[0];
+            }
+            // I > P: never the particle in registers
+            if b < force.len() {
+                force[b] -= f;
+                if FRICTION {
+                    torque[b] += tq[1];
+                }
+            }
+        }
+        if cur != usize::MAX {
+            force[cur] = fp;
+            tp_store::<FRICTION>(torque, cur, tp);
         }
     }
 

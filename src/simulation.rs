@@ -73,7 +73,8 @@ pub struct ContactState {
     pub pair_hist: Vec<History>,
     /// Torques on P and I of each pair (friction only).
     pub pair_torque: Vec<[Vec3; 2]>,
-    /// Particle-wall contacts of the last evaluation, sorted by (particle, wall).
+    /// Particle-wall contacts of the last evaluation, sorted by (particle, wall) where friction
+    /// needs it (see the wall pass), else possibly by (wall, particle).
     pub wall_contacts: Vec<WallContact>,
     /// The previous step's contacts while the wall pass runs (their springs), scratch after.
     pub(crate) prev_wall_contacts: Vec<WallContact>,
