@@ -338,17 +338,36 @@ impl Simulation {
             (true, false) => self.pair_pass::<true, false>(&mi),
             (true, true) => self.pair_pass::<true, true>(&mi),
         }
-        // forces exerted on the walls
+        self.sum_wall_forces();
+        self.forces_valid = true;
+    }
+
+    /// Forces and torques the particles exert on the walls (about each wall's position), summed
+    /// over the contacts in list order, which for each wall is particle order. A wall's running
+    /// sum stays in registers while its contacts follow one another.
+    fn sum_wall_forces(&mut self) {
         for w in &mut self.walls {
             w.force = Vec3::zeros();
             w.torque = Vec3::zeros();
         }
+        let walls = &mut self.walls;
+        let mut cur = usize::MAX;
+        let (mut f, mut t) = (Vec3::zeros(), Vec3::zeros());
         for wc in &self.contacts.wall_contacts {
-            let w = &mut self.walls[wc.wall as usize];
-            w.force -= wc.force;
-            w.torque += (wc.contact_point - w.position).cross(&(-wc.force)) - wc.contact_torque;
+            let wi = wc.wall as usize;
+            if wi != cur {
+                if cur != usize::MAX {
+                    (walls[cur].force, walls[cur].torque) = (f, t);
+                }
+                cur = wi;
+                (f, t) = (walls[wi].force, walls[wi].torque);
+            }
+            f -= wc.force;
+            t += (wc.contact_point - walls[wi].position).cross(&(-wc.force)) - wc.contact_torque;
         }
-        self.forces_valid = true;
+        if cur != usize::MAX {
+            (walls[cur].force, walls[cur].torque) = (f, t);
+        }
     }
 
     fn rebuild_neighbors(&mut self, mi: &MinImage) {
