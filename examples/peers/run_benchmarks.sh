@@ -17,7 +17,7 @@ mps() { awk -v n="$1" -v s="$2" -v t="$3" 'BEGIN { printf "%.1f", n * s / t / 1e
 echo "| code | $(printf 'settle-%s | ' "${sizes[@]}")"
 echo "|---|$(printf -- '---|%.0s' "${sizes[@]}")"
 for threads in 1 2; do
-    row="| dem ($threads thread$([ "$threads" = 2 ] && echo s)) |"
+    row="| dem ($threads thread$([ "$threads" = 1 ] || echo s)) |"
     for n in "${sizes[@]}"; do
         line=$("$dem" bench "settle-$n" --threads "$threads" 2>/dev/null | grep "^settle-")
         row="$row $(echo "$line" | awk '{ printf "%.1f M", $6 }') |"
