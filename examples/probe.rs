@@ -1,4 +1,5 @@
-//! Time a script's scene without outputs: `cargo run --release --example probe -- SCRIPT STEPS [NAME=VALUE...]`.
+//! Time a script's scene without outputs: `cargo run --release --example probe -- SCRIPT STEPS [NAME=VALUE...]`
+//! (`skin=K` fixes the Verlet skin at K r_max).
 use dem::script::{Limits, ScriptHost};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -23,6 +24,7 @@ fn main() {
     if let Some(k) = skin {
         let r = sim.borrow().particles.radius_range().1;
         sim.borrow_mut().contacts.neighbors.skin = k * r;
+        sim.borrow_mut().contacts.skin_auto = false;
     }
     sim.borrow_mut().prepare().unwrap();
     let t = std::time::Instant::now();

@@ -33,9 +33,9 @@ pub struct NeighborList {
     pub pairs: Vec<[u32; 2]>,
     /// Particles per force block of the index below.
     pub block: usize,
-    /// pairs[block_pairs[t]..block_pairs[t + 1]]: the pairs whose P lies in force block t.
+    /// `pairs[block_pairs[t]..block_pairs[t + 1]]`: the pairs whose P lies in force block t.
     pub block_pairs: Vec<u32>,
-    /// cross[cross_start[t]..cross_start[t + 1]]: the pairs whose I lies in block t and P in an
+    /// `cross[cross_start[t]..cross_start[t + 1]]`: the pairs whose I lies in block t and P in an
     /// earlier block, increasing.
     pub cross_start: Vec<u32>,
     pub cross: Vec<u32>,

@@ -148,7 +148,7 @@ impl Particles {
         (lo, hi)
     }
 
-    /// Reorder storage by `order` (new slot k holds old slot order[k]); ids are kept.
+    /// Reorder storage by `order` (new slot k holds old slot `order[k]`); ids are kept.
     pub fn permute(&mut self, order: &[u32]) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
             let old = std::mem::take(v);

@@ -13,7 +13,8 @@
 //! and evaluates the forces once (unless they were loaded from a restart).
 //!
 //! Every force is summed in one order, whatever the thread count, fusion or deferral:
-//! F_i = ((m g − b v) + Σ_walls F_iw) + Σ_partners ±F_ij, partners in increasing storage index.
+//! F_i = ((m g − b v) + Σ_walls F_iw) + Σ_partners ±F_ij, walls in index order, partners in
+//! increasing storage index, those in earlier force blocks last ([`crate::neighbor`]).
 //! The passes over memory are fused where nothing observes the state in between: the kick of
 //! step 6 may be deferred into the next step 2 (the runner does so when no output needs the
 //! full-step velocities; the same two additions happen in the same order), and step 2 may compute

@@ -164,7 +164,7 @@ impl Default for Simulation {
 }
 
 impl Simulation {
-    /// An empty simulation with MercuryDPM's defaults (domain [0,1]³, no gravity, tmax 1,
+    /// An empty simulation with MercuryDPM's defaults (domain `[0, 1]³`, no gravity, tmax 1,
     /// dt unset).
     pub fn new(name: &str) -> Self {
         Simulation {

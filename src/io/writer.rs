@@ -9,7 +9,7 @@
 //!   the file ([`write_atomic`]), so a restart file is never half-written: a failed write leaves
 //!   the previous one as it was;
 //! * the restart file records how long each appended file was when it was written
-//!   ([`AppendedLengths`](crate::files::AppendedLengths)); a writer [`resuming`](OutputWriter::resuming)
+//!   ([`AppendedLengths`](crate::files::AppendedLengths)); a writer [resuming](OutputWriter::resume)
 //!   from it cuts the files back to those lengths before appending, so a run killed after its
 //!   last restart file and continued from it has no record twice and none missing.
 //!
