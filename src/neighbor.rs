@@ -62,6 +62,8 @@ pub struct NeighborList {
     /// measured ([`NeighborList::check_drift`]).
     drift: f64,
     valid: bool,
+    /// The last build ran in parallel, and so do the passes over this list's particles.
+    parallel: bool,
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
@@ -366,12 +368,14 @@ impl NeighborList {
             return f64::INFINITY;
         }
         let wrapped = |i: usize| self.wrapped.get(i).copied().unwrap_or(true);
-        p.pos
-            .iter()
-            .zip(&self.pos_at_build)
-            .enumerate()
-            .map(|(i, (x, x0))| displacement2(x, x0, wrapped(i), mi))
-            .fold(0.0, |m, d| if d > m || d.is_nan() { d } else { m })
+        let d2 = |(i, (x, x0)): (usize, (&Vec3, &[f32; 3]))| displacement2(x, x0, wrapped(i), mi);
+        // the largest, or NaN if any is: the same in any order
+        let larger = |m: f64, d: f64| if d > m || d.is_nan() { d } else { m };
+        if self.parallel {
+            p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(d2).reduce(|| 0.0, larger)
+        } else {
+            p.pos.iter().zip(&self.pos_at_build).enumerate().map(d2).fold(0.0, larger)
+        }
     }
 
     /// After a drift by at most `step` (m) per particle: true if the list must be rebuilt.
@@ -408,9 +412,15 @@ impl NeighborList {
         self.pairs.clear();
         self.builds += 1;
         self.valid = true;
+        self.parallel = parallel;
         self.drift = 0.0;
+        let to_f32 = |x: &Vec3| [x.x as f32, x.y as f32, x.z as f32];
         self.pos_at_build.clear();
-        self.pos_at_build.extend(p.pos.iter().map(|x| [x.x as f32, x.y as f32, x.z as f32]));
+        if parallel {
+            self.pos_at_build.par_extend(p.pos.par_iter().map(to_f32));
+        } else {
+            self.pos_at_build.extend(p.pos.iter().map(to_f32));
+        }
         self.rounding = p.pos.iter().map(|x| x.amax()).fold(0.0, f64::max) * f32::EPSILON as f64;
         if n < 2 {
             return;
@@ -421,7 +431,11 @@ impl NeighborList {
 
         // counting sort of particles into cells
         self.cell_of.clear();
-        self.cell_of.extend(p.pos.iter().map(|x| grid.cell(x) as u32));
+        if parallel {
+            self.cell_of.par_extend(p.pos.par_iter().map(|x| grid.cell(x) as u32));
+        } else {
+            self.cell_of.extend(p.pos.iter().map(|x| grid.cell(x) as u32));
+        }
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
         for &c in &self.cell_of {
@@ -497,7 +511,7 @@ impl NeighborList {
         n: usize,
         walls: usize,
         moving: impl Fn(usize) -> bool,
-        near: impl Fn(usize, usize) -> bool,
+        near: impl Fn(usize, usize) -> bool + Sync,
     ) {
         self.wrapped.clear();
         self.wrapped.resize(n, false);
@@ -509,7 +523,10 @@ impl NeighborList {
             self.wall_all.push(all);
             let list = &mut self.wall_near[w];
             list.clear();
-            if !all {
+            if !all && self.parallel {
+                // in increasing order, as rayon's extend keeps it
+                list.par_extend((0..n as u32).into_par_iter().filter(|&i| near(i as usize, w)));
+            } else if !all {
                 list.extend((0..n as u32).filter(|&i| near(i as usize, w)));
             }
         }
@@ -601,6 +618,14 @@ mod tests {
                 }
             }
             assert_eq!(got, want, "periodic={periodic} parallel={parallel}");
+            // wall candidates: in increasing order, serial or parallel
+            let near = |i: usize, w: usize| p.pos[i][w] < 2.0;
+            two.install(|| nl.build_wall_lists(p.len(), 2, |_| false, near));
+            for w in 0..2 {
+                let expect: Vec<u32> = (0..p.len() as u32).filter(|&i| near(i as usize, w)).collect();
+                assert!(!expect.is_empty());
+                assert_eq!(nl.wall_near[w], expect, "wall {w} parallel={parallel}");
+            }
             // blocks of 50 particles: each block's pairs are those with P in it, its cross
             // pairs exactly those with I in it and P before it, in pair order
             nl.index_blocks(p.len(), 50);
