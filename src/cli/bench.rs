@@ -266,13 +266,7 @@ fn model_cell(r: &BenchResult) -> String {
 }
 
 pub fn main(args: BenchArgs) -> i32 {
-    match super::run::in_pool(args.threads, || bench(&args)) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("{e}");
-            e.code()
-        }
-    }
+    super::run::exit_code_in_pool(args.threads, || bench(&args))
 }
 
 fn bench(args: &BenchArgs) -> i32 {

@@ -588,13 +588,7 @@ fn history_path() -> Option<PathBuf> {
 }
 
 pub fn main(args: ReplArgs) -> i32 {
-    match super::run::in_pool(args.threads, || repl(&args)) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("{e}");
-            e.code()
-        }
-    }
+    super::run::exit_code_in_pool(args.threads, || repl(&args))
 }
 
 fn repl(args: &ReplArgs) -> i32 {

@@ -109,6 +109,15 @@ pub fn in_pool<R: Send>(n: Option<usize>, body: impl FnOnce() -> R + Send) -> Re
     Ok(pool.install(body))
 }
 
+/// [`in_pool`] for a command's body that returns its exit code; a pool that cannot start is
+/// reported and exits with its own code.
+pub fn exit_code_in_pool(n: Option<usize>, body: impl FnOnce() -> i32 + Send) -> i32 {
+    in_pool(n, body).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        e.code()
+    })
+}
+
 /// Stack of the thread that runs scripts and steps, bytes.
 const SCRIPT_STACK: usize = 16 << 20;
 
