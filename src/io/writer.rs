@@ -40,6 +40,20 @@ pub struct OutputWriter {
     written: BTreeSet<PathBuf>,
     last_restart: Option<PathBuf>,
     notes: Vec<String>,
+    /// The restart file being formatted and written on another thread, if any.
+    pending_restart: Option<(PathBuf, std::thread::JoinHandle<Result<()>>)>,
+}
+
+/// Scenes up to this many particles write their restart files on another thread, from a copy of
+/// the state, while the run goes on (the copy costs far less than formatting the file; above
+/// this the copy's memory counts, and the file is written in the step).
+const BACKGROUND_RESTART_MAX_PARTICLES: usize = 65_536;
+
+impl Drop for OutputWriter {
+    /// A restart file still being written is finished (its error was the run's to report).
+    fn drop(&mut self) {
+        let _ = self.finish_restart();
+    }
 }
 
 /// Which stream of the writer a file belongs to.
@@ -70,6 +84,7 @@ impl OutputWriter {
             written: BTreeSet::new(),
             last_restart: None,
             notes: Vec::new(),
+            pending_restart: None,
         }
     }
 
@@ -143,9 +158,13 @@ impl OutputWriter {
         Ok(())
     }
 
-    /// Write every file that is switched on, due or not (end of a run).
+    /// Write every file that is switched on, due or not (end of a run); the restart file is
+    /// complete on disk when this returns.
     pub fn write_final(&mut self, sim: &mut Simulation) -> Result<()> {
-        if self.enabled { self.write(sim, true) } else { Ok(()) }
+        if self.enabled {
+            self.write(sim, true)?;
+        }
+        self.finish_restart()
     }
 
     /// Write a restart file of the current state now, outside the save schedule (an interrupted
@@ -158,6 +177,7 @@ impl OutputWriter {
         let name = sim.output.restart.name.clone().unwrap_or_else(|| format!("{}.restart", sim.name));
         let path = self.dir.join(name);
         self.write_restart(sim, &path)?;
+        self.finish_restart()?;
         Ok(path)
     }
 
@@ -198,11 +218,26 @@ impl OutputWriter {
         Ok(())
     }
 
+    /// Write a restart file (atomically), in the background for small scenes: one at a time,
+    /// so an error of the previous one is reported here, at the next save, or at the end.
     fn write_restart(&mut self, sim: &Simulation, path: &Path) -> Result<()> {
-        write_atomic(path, &restart::to_string(sim))?;
+        self.finish_restart()?;
+        if sim.particles.len() <= BACKGROUND_RESTART_MAX_PARTICLES {
+            let (state, to) = (sim.clone(), path.to_path_buf());
+            let handle = std::thread::spawn(move || write_atomic(&to, &restart::to_string(&state)));
+            self.pending_restart = Some((path.to_path_buf(), handle));
+        } else {
+            write_atomic(path, &restart::to_string(sim))?;
+        }
         self.written.insert(path.to_path_buf());
         self.last_restart = Some(path.to_path_buf());
         Ok(())
+    }
+
+    /// Wait for the restart file being written in the background, and report its error.
+    pub fn finish_restart(&mut self) -> Result<()> {
+        let Some((path, handle)) = self.pending_restart.take() else { return Ok(()) };
+        handle.join().unwrap_or_else(|_| Err(Error::io(path, std::io::Error::other("the thread writing it failed"))))
     }
 
     fn write_vtk(&mut self, sim: &mut Simulation, scheduled: bool) -> Result<()> {
@@ -575,5 +610,26 @@ mod tests {
         w.write_final(&mut sim).unwrap();
         assert_eq!(sim.output.data.counter, before.data.counter + 1);
         assert_eq!(sim.output.data.last_saved_step, before.data.last_saved_step);
+    }
+
+    /// A small scene's restart file is written on another thread: complete and equal to the
+    /// state's text once the run's end waits for it, and its failure reported at the next save
+    /// or at the end, naming the file (the old file stays).
+    #[test]
+    fn a_background_restart_is_complete_at_the_end_and_its_error_is_reported() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sim = scene();
+        let mut w = OutputWriter::new(dir.path());
+        steps(&mut sim, &mut w, 3);
+        w.write_final(&mut sim).unwrap();
+        let path = dir.path().join("w.restart");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), restart::to_string(&sim));
+
+        let old = std::fs::read_to_string(&path).unwrap();
+        std::fs::create_dir(dir.path().join("w.restart.tmp")).unwrap();
+        steps(&mut sim, &mut w, 6); // a save at step 5 whose restart file cannot be written
+        let e = w.write_final(&mut sim).unwrap_err();
+        assert!(e.to_string().contains("w.restart"), "{e}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), old);
     }
 }
