@@ -226,18 +226,27 @@ impl OutputWriter {
             let (state, to) = (sim.clone(), path.to_path_buf());
             let handle = std::thread::spawn(move || write_atomic(&to, &restart::to_string(&state)));
             self.pending_restart = Some((path.to_path_buf(), handle));
+            Ok(())
         } else {
             write_atomic(path, &restart::to_string(sim))?;
+            self.restart_written(path.to_path_buf());
+            Ok(())
         }
-        self.written.insert(path.to_path_buf());
-        self.last_restart = Some(path.to_path_buf());
-        Ok(())
     }
 
     /// Wait for the restart file being written in the background, and report its error.
     pub fn finish_restart(&mut self) -> Result<()> {
         let Some((path, handle)) = self.pending_restart.take() else { return Ok(()) };
-        handle.join().unwrap_or_else(|_| Err(Error::io(path, std::io::Error::other("the thread writing it failed"))))
+        let done = handle.join();
+        done.unwrap_or_else(|_| Err(Error::io(&path, std::io::Error::other("the thread writing it failed"))))?;
+        self.restart_written(path);
+        Ok(())
+    }
+
+    /// A restart file is complete on disk: the last good one.
+    fn restart_written(&mut self, path: PathBuf) {
+        self.written.insert(path.clone());
+        self.last_restart = Some(path);
     }
 
     fn write_vtk(&mut self, sim: &mut Simulation, scheduled: bool) -> Result<()> {
@@ -631,5 +640,6 @@ mod tests {
         let e = w.write_final(&mut sim).unwrap_err();
         assert!(e.to_string().contains("w.restart"), "{e}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), old);
+        assert_eq!(w.last_restart(), Some(path.as_path()), "the last good one (the first run's)");
     }
 }
