@@ -7,7 +7,8 @@
 //!   one `write` call when it is saved, so a killed run leaves complete records;
 //! * restart files (and the `.xballs`/`.py` scripts) are written to `<file>.tmp` and renamed over
 //!   the file ([`write_atomic`]), so a restart file is never half-written: a failed write leaves
-//!   the previous one as it was;
+//!   the previous one as it was; small scenes format and write theirs on a helper thread from a
+//!   copy of the state, one at a time, and the end of a run or an interrupt waits for it;
 //! * the restart file records how long each appended file was when it was written
 //!   ([`AppendedLengths`](crate::files::AppendedLengths)); a writer [resuming](OutputWriter::resume)
 //!   from it cuts the files back to those lengths before appending, so a run killed after its
