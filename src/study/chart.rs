@@ -92,6 +92,64 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("chart: {e:?}")
 }
 
+/// A panel with logarithmic axes.
+type LogLog<'a, DB> = ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A panel over `x` and `y` on logarithmic axes, its grid and axis titles (x, y) drawn.
+fn log_log_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    (x_desc, y_desc): (&str, &str),
+) -> Result<LogLog<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.log_scale(), y.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .x_label_formatter(&|v| format!("{v}"))
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+/// An integrator's solid curve, with its legend entry.
+fn draw_curve<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LogLog<'a, DB>,
+    it: Integrator,
+    pts: impl Iterator<Item = (f64, f64)>,
+) -> DrawResult {
+    let c = colour(it);
+    chart
+        .draw_series(LineSeries::new(pts, c.stroke_width(width(it))))
+        .map_err(err)?
+        .label(it.as_str())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(width(it))));
+    Ok(())
+}
+
+/// The legend, top right.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut LogLog<'a, DB>) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
 fn draw_cost_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     summary: &[Summary],
@@ -129,22 +187,8 @@ fn draw_cost_panel<DB: DrawingBackend>(
         y_lo = y_lo.min(clamp(s.worst));
     }
     let y_lo = (y_lo / 10.0).max(FLOOR * 0.5);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..CEIL * 2.0).log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("CPU time per contact (µs)")
-        .y_desc("error (worst over onset phases)")
-        .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&|v| format!("{v}"))
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    let axes = ("CPU time per contact (µs)", "error (worst over onset phases)");
+    let mut chart = log_log_chart(area, title, x_lo..x_hi, y_lo..CEIL * 2.0, axes)?;
     for it in Integrator::ALL {
         let c = colour(it);
         let mut pts: Vec<(f64, f64, bool)> = rows
@@ -153,11 +197,7 @@ fn draw_cost_panel<DB: DrawingBackend>(
             .map(|s| (s.cpu_per_tc * 1e6, clamp(s.worst), s.stable))
             .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(width(it))))
-            .map_err(err)?
-            .label(it.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(width(it))));
+        draw_curve(&mut chart, it, pts.iter().map(|p| (p.0, p.1)))?;
         chart
             .draw_series(pts.iter().map(|&(x, y, stable)| {
                 let style = if stable { c.filled() } else { c.stroke_width(1) };
@@ -170,15 +210,7 @@ fn draw_cost_panel<DB: DrawingBackend>(
             .draw_series(DashedLineSeries::new(vec![(x, y_lo), (x, CEIL * 2.0)], 6, 4, colour(it).stroke_width(1)))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    Ok(())
+    draw_legend(&mut chart)
 }
 
 fn draw_phase_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, summary: &[Summary]) -> DrawResult {
@@ -190,22 +222,9 @@ fn draw_phase_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, summary: 
     let n_lo = rows.iter().map(|s| s.steps_per_tc).fold(f64::INFINITY, f64::min);
     let n_hi = rows.iter().map(|s| s.steps_per_tc).fold(0.0, f64::max);
     let y_lo = rows.iter().map(|s| clamp(s.mean)).fold(CEIL, f64::min) / 10.0;
-    let mut chart = ChartBuilder::on(area)
-        .caption("wall restitution error over the onset phase", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(64)
-        .build_cartesian_2d((n_lo / 1.2..n_hi * 1.2).log_scale(), (y_lo.max(FLOOR)..CEIL * 2.0).log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("steps per contact t_c/dt")
-        .y_desc("worst (solid) and mean (dashed)")
-        .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&|v| format!("{v}"))
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    let title = "wall restitution error over the onset phase";
+    let axes = ("steps per contact t_c/dt", "worst (solid) and mean (dashed)");
+    let mut chart = log_log_chart(area, title, n_lo / 1.2..n_hi * 1.2, y_lo.max(FLOOR)..CEIL * 2.0, axes)?;
     for it in Integrator::ALL {
         let c = colour(it);
         let mut pts: Vec<(f64, f64, f64)> = rows
@@ -214,24 +233,12 @@ fn draw_phase_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, summary: 
             .map(|s| (s.steps_per_tc, clamp(s.worst), clamp(s.mean)))
             .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(width(it))))
-            .map_err(err)?
-            .label(it.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(width(it))));
+        draw_curve(&mut chart, it, pts.iter().map(|p| (p.0, p.1)))?;
         chart
             .draw_series(DashedLineSeries::new(pts.iter().map(|p| (p.0, p.2)), 6, 4, c.stroke_width(width(it))))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    Ok(())
+    draw_legend(&mut chart)
 }
 
 fn draw_all<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, summary: &[Summary], cases: &[Case]) -> DrawResult {
