@@ -354,14 +354,26 @@ pub fn run_study(
     Ok(StudyReport { rows, summary, limits, growth, model, files })
 }
 
-fn csv_error(path: &Path) -> impl Fn(csv::Error) -> String + '_ {
-    move |e| format!("cannot write {}: {e}", path.display())
+/// Write `name` into `out`: a CSV header and one record per row.
+pub(crate) fn write_csv(
+    out: &Path,
+    name: &str,
+    header: &[&str],
+    rows: impl IntoIterator<Item = Vec<String>>,
+) -> Result<PathBuf, String> {
+    let path = out.join(name);
+    let failed = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
+    let mut w = csv::Writer::from_path(&path).map_err(|e| failed(&e))?;
+    w.write_record(header).map_err(|e| failed(&e))?;
+    for r in rows {
+        w.write_record(&r).map_err(|e| failed(&e))?;
+    }
+    w.flush().map_err(|e| failed(&e))?;
+    Ok(path)
 }
 
 fn write_rows(out: &Path, rows: &[Row]) -> Result<PathBuf, String> {
-    let path = out.join("study.csv");
-    let mut w = csv::Writer::from_path(&path).map_err(csv_error(&path))?;
-    w.write_record([
+    let header = [
         "case",
         "quantity",
         "integrator",
@@ -372,56 +384,48 @@ fn write_rows(out: &Path, rows: &[Row]) -> Result<PathBuf, String> {
         "error",
         "cpu_s_per_contact",
         "stable",
-    ])
-    .map_err(csv_error(&path))?;
-    for r in rows {
-        w.write_record([
-            r.case.to_string(),
-            r.quantity.to_string(),
-            r.integrator.to_string(),
-            r.steps_per_tc.to_string(),
-            r.phase.to_string(),
-            format!("{:e}", r.value),
-            format!("{:e}", r.exact),
-            format!("{:e}", r.error),
-            format!("{:e}", r.cpu_per_tc),
-            r.stable.to_string(),
-        ])
-        .map_err(csv_error(&path))?;
-    }
-    w.flush().map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(path)
+    ];
+    write_csv(
+        out,
+        "study.csv",
+        &header,
+        rows.iter().map(|r| {
+            vec![
+                r.case.to_string(),
+                r.quantity.to_string(),
+                r.integrator.to_string(),
+                r.steps_per_tc.to_string(),
+                r.phase.to_string(),
+                format!("{:e}", r.value),
+                format!("{:e}", r.exact),
+                format!("{:e}", r.error),
+                format!("{:e}", r.cpu_per_tc),
+                r.stable.to_string(),
+            ]
+        }),
+    )
 }
 
 fn write_summary(out: &Path, s: &[Summary]) -> Result<PathBuf, String> {
-    let path = out.join("study_summary.csv");
-    let mut w = csv::Writer::from_path(&path).map_err(csv_error(&path))?;
-    w.write_record([
-        "case",
-        "quantity",
-        "integrator",
-        "tc_over_dt",
-        "worst_error",
-        "mean_error",
-        "cpu_s_per_contact",
-        "stable",
-    ])
-    .map_err(csv_error(&path))?;
-    for r in s {
-        w.write_record([
-            r.case.to_string(),
-            r.quantity.to_string(),
-            r.integrator.to_string(),
-            r.steps_per_tc.to_string(),
-            format!("{:e}", r.worst),
-            format!("{:e}", r.mean),
-            format!("{:e}", r.cpu_per_tc),
-            r.stable.to_string(),
-        ])
-        .map_err(csv_error(&path))?;
-    }
-    w.flush().map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(path)
+    let header =
+        ["case", "quantity", "integrator", "tc_over_dt", "worst_error", "mean_error", "cpu_s_per_contact", "stable"];
+    write_csv(
+        out,
+        "study_summary.csv",
+        &header,
+        s.iter().map(|r| {
+            vec![
+                r.case.to_string(),
+                r.quantity.to_string(),
+                r.integrator.to_string(),
+                r.steps_per_tc.to_string(),
+                format!("{:e}", r.worst),
+                format!("{:e}", r.mean),
+                format!("{:e}", r.cpu_per_tc),
+                r.stable.to_string(),
+            ]
+        }),
+    )
 }
 
 /// A linear viscoelastic species of the study's density.

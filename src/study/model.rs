@@ -108,19 +108,25 @@ pub fn lattice(n: usize) -> Simulation {
 }
 
 pub fn write(out: &Path, m: &ModelTiming) -> std::result::Result<PathBuf, String> {
-    let path = out.join("model.csv");
-    let text = format!(
-        "particles,steps,minimal_model,minimal_s,full_s,speedup,identical,max_position_difference_m\n\
-         {},{},{},{:.6},{:.6},{:.3},{},{:e}\n",
-        m.particles,
-        m.steps,
-        m.minimal,
-        m.minimal_seconds,
-        m.full_seconds,
-        m.speedup(),
-        m.identical,
-        m.max_position_difference
-    );
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(path)
+    let header = [
+        "particles",
+        "steps",
+        "minimal_model",
+        "minimal_s",
+        "full_s",
+        "speedup",
+        "identical",
+        "max_position_difference_m",
+    ];
+    let row = vec![
+        m.particles.to_string(),
+        m.steps.to_string(),
+        m.minimal.to_string(),
+        format!("{:.6}", m.minimal_seconds),
+        format!("{:.6}", m.full_seconds),
+        format!("{:.3}", m.speedup()),
+        m.identical.to_string(),
+        format!("{:e}", m.max_position_difference),
+    ];
+    super::write_csv(out, "model.csv", &header, [row])
 }

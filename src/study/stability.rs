@@ -139,28 +139,29 @@ pub fn explicit_euler_growth() -> Vec<GrowthRow> {
 }
 
 pub fn write_limits(out: &Path, rows: &[LimitRow]) -> Result<PathBuf, String> {
-    let path = out.join("stability.csv");
-    let mut text = String::from("integrator,zeta,measured_omega_dt,theory_omega_dt,relative_deviation\n");
-    for r in rows {
-        text.push_str(&format!(
-            "{},{},{:.6},{:.6},{:.3e}\n",
-            r.integrator,
-            r.zeta,
-            r.measured,
-            r.theory,
-            r.deviation()
-        ));
-    }
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(path)
+    let header = ["integrator", "zeta", "measured_omega_dt", "theory_omega_dt", "relative_deviation"];
+    super::write_csv(
+        out,
+        "stability.csv",
+        &header,
+        rows.iter().map(|r| {
+            vec![
+                r.integrator.to_string(),
+                r.zeta.to_string(),
+                format!("{:.6}", r.measured),
+                format!("{:.6}", r.theory),
+                format!("{:.3e}", r.deviation()),
+            ]
+        }),
+    )
 }
 
 pub fn write_growth(out: &Path, rows: &[GrowthRow]) -> Result<PathBuf, String> {
-    let path = out.join("explicit_euler_growth.csv");
-    let mut text = String::from("omega_dt,measured_factor_per_step,theory_1_plus_h2\n");
-    for r in rows {
-        text.push_str(&format!("{},{:.15},{:.15}\n", r.h, r.measured, r.theory));
-    }
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(path)
+    let header = ["omega_dt", "measured_factor_per_step", "theory_1_plus_h2"];
+    super::write_csv(
+        out,
+        "explicit_euler_growth.csv",
+        &header,
+        rows.iter().map(|r| vec![r.h.to_string(), format!("{:.15}", r.measured), format!("{:.15}", r.theory)]),
+    )
 }
