@@ -88,34 +88,13 @@ fn tangential_history_survives_crossing_the_boundary() {
 
 /// A few thousand particles settling on a floor in a periodic box (enough for the parallel path).
 fn settle_scene() -> Simulation {
-    let mut sim = Simulation::new("settle");
-    let n = 17; // 4913 particles: two force blocks
-    let spacing = 2.5e-3;
-    let l = n as f64 * spacing;
-    sim.domain_max = vec3(l, l, 10.0 * l);
-    sim.gravity = vec3(0.0, 0.0, -9.81);
     let mut s = species(SpeciesKind::LinearViscoelasticFriction, 0.3);
     s.contact.stiffness = 1000.0;
     s.contact.dissipation = 3.118e-2;
     s.contact.rolling_stiffness = 400.0;
     s.contact.rolling_friction = 0.1;
     s.contact.rolling_friction_static = 0.1;
-    sim.species.push(s);
-    let mut rng = dem::math::MercuryRng::with_seed(7);
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let x = vec3((i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing, (k as f64 + 1.0) * spacing);
-                let v = vec3(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1));
-                sim.add_particle(&particle(x, v, 1e-3)).unwrap();
-            }
-        }
-    }
-    sim.add_wall(Wall::infinite(vec3(0.0, 0.0, -1.0), Vec3::zeros()).unwrap()).unwrap();
-    sim.add_boundary(PeriodicBoundary::new(Vec3::x(), 0.0, l).unwrap()).unwrap();
-    sim.add_boundary(PeriodicBoundary::new(Vec3::y(), 0.0, l).unwrap()).unwrap();
-    sim.time_step = 4.656e-6;
-    sim
+    settle_lattice(17, s, 7, 0.1) // 4913 particles: two force blocks
 }
 
 fn run_with_threads(threads: usize, steps: usize) -> Simulation {
@@ -197,21 +176,27 @@ fn a_particle_wrapped_by_a_periodic_boundary_misses_no_wall_contact() {
 
 /// The settle scene with n³ particles (n = 21: 9261, enough to be sorted by cell).
 fn settle_n(n: usize) -> Simulation {
+    let mut s = species(SpeciesKind::LinearViscoelasticSlidingFriction, 0.3);
+    s.contact.dissipation = 3.118e-2;
+    settle_lattice(n, s, 3, 0.3)
+}
+
+/// n³ spheres of 1 mm on a cubic lattice of 2.5 mm over a floor, periodic in x and y, of one
+/// species, with velocity components uniform in [−v, v] from the generator seeded with `seed`.
+fn settle_lattice(n: usize, species: Species, seed: u64, v: f64) -> Simulation {
     let mut sim = Simulation::new("settle");
     let spacing = 2.5e-3;
     let l = n as f64 * spacing;
     sim.domain_max = vec3(l, l, 10.0 * l);
     sim.gravity = vec3(0.0, 0.0, -9.81);
-    let mut s = species(SpeciesKind::LinearViscoelasticSlidingFriction, 0.3);
-    s.contact.dissipation = 3.118e-2;
-    sim.species.push(s);
-    let mut rng = dem::math::MercuryRng::with_seed(3);
+    sim.species.push(species);
+    let mut rng = dem::math::MercuryRng::with_seed(seed);
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
                 let x = vec3((i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing, (k as f64 + 1.0) * spacing);
-                let v = vec3(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3));
-                sim.add_particle(&particle(x, v, 1e-3)).unwrap();
+                let u = vec3(rng.uniform(-v, v), rng.uniform(-v, v), rng.uniform(-v, v));
+                sim.add_particle(&particle(x, u, 1e-3)).unwrap();
             }
         }
     }
