@@ -27,7 +27,7 @@ use crate::error::Result;
 use crate::math::{Quat, Vec3};
 use crate::simulation::{Model, Simulation, WallContact};
 use crate::species::ContactParams;
-use crate::walls::Wall;
+use crate::walls::{Wall, WithDistance};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -501,61 +501,46 @@ impl Simulation {
             radius: &p.radius,
             species: &p.species,
             mass: &p.mass,
+            pos: &p.pos,
+            vel: &p.vel,
+            ang_vel: &p.ang_vel,
         };
         let nb = &c.neighbors;
-        let out = &mut c.wall_contacts;
-        let n = p.len();
+        let mut sink = WallSink { force: &mut p.force, torque: &mut p.torque, out: &mut c.wall_contacts };
+        let n = ctx.pos.len();
         let lists_ok = nb.is_valid() && nb.wall_near.len() == self.walls.len() && nb.wrapped.len() == n;
-        let mut contact = |out: &mut Vec<WallContact>, i: usize, wi: usize, wall: &Wall| {
-            let w = if FRICTION { p.ang_vel[i] } else { Vec3::zeros() };
-            if let Some(wc) = ctx.contact::<FRICTION>(i, wi, wall, p.pos[i], p.vel[i], w) {
-                p.force[i] += wc.force;
-                if FRICTION {
-                    p.torque[i] += wc.torque;
-                }
-                out.push(wc);
-            }
-        };
         if !lists_ok {
             for i in 0..n {
                 for (wi, wall) in self.walls.iter().enumerate() {
-                    contact(out, i, wi, wall);
+                    ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.pos[i], ctx.radius[i]));
                 }
             }
             return;
         }
-        // contacts come in runs sorted by (particle, wall): one run per wall, then the wrapped
-        // particles' run; merged below
+        // contacts come in runs sorted by (particle, wall): one run per wall (its loop compiled
+        // for its shape), then the wrapped particles' run; merged below
         let runs = &mut c.wall_runs;
         runs.clear();
         for (wi, wall) in self.walls.iter().enumerate() {
-            let start = out.len();
-            if nb.wall_all[wi] {
-                for i in 0..n {
-                    if !nb.wrapped[i] {
-                        contact(out, i, wi, wall);
-                    }
-                }
-            } else {
-                for &i in &nb.wall_near[wi] {
-                    if !nb.wrapped[i as usize] {
-                        contact(out, i as usize, wi, wall);
-                    }
-                }
-            }
-            runs.push((start, out.len()));
+            let start = sink.out.len();
+            let candidates = if nb.wall_all[wi] { None } else { Some(&nb.wall_near[wi][..]) };
+            let wrapped = &nb.wrapped;
+            wall.with_distance(WallRun::<FRICTION> { ctx: &ctx, sink: &mut sink, wi, wall, candidates, wrapped });
+            runs.push((start, sink.out.len()));
         }
-        let start = out.len();
+        let start = sink.out.len();
         for &i in &nb.wrapped_list {
+            let i = i as usize;
             for (wi, wall) in self.walls.iter().enumerate() {
-                contact(out, i as usize, wi, wall);
+                ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.pos[i], ctx.radius[i]));
             }
         }
-        runs.push((start, out.len()));
+        let end = sink.out.len();
+        runs.push((start, end));
         // without friction nothing looks a contact up, and each wall's run is already in particle
         // order (its force sum too): the merge is needed only for friction or wrapped particles
-        if FRICTION || start < out.len() {
-            merge_runs(out, runs, &mut c.prev_wall_contacts);
+        if FRICTION || start < end {
+            merge_runs(&mut c.wall_contacts, runs, &mut c.prev_wall_contacts);
         }
     }
 
@@ -1114,23 +1099,82 @@ struct WallCtx<'a> {
     radius: &'a [f64],
     species: &'a [u32],
     mass: &'a [f64],
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    ang_vel: &'a [Vec3],
+}
+
+/// Where the wall pass puts what it finds: the particles' forces and torques, and the contacts.
+struct WallSink<'a> {
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    out: &'a mut Vec<WallContact>,
+}
+
+/// One wall's candidates (every particle if `None`) against its distance function, skipping the
+/// particles a periodic boundary moved (they are checked against every wall afterwards).
+struct WallRun<'a, 'b, const FRICTION: bool> {
+    ctx: &'a WallCtx<'a>,
+    sink: &'a mut WallSink<'b>,
+    wi: usize,
+    wall: &'a Wall,
+    candidates: Option<&'a [u32]>,
+    wrapped: &'a [bool],
+}
+
+impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
+    type Out = ();
+    #[inline]
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) {
+        let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
+        let mut one = |i: usize| {
+            if !wrapped[i] {
+                ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
+            }
+        };
+        match candidates {
+            Some(list) => list.iter().for_each(|&i| one(i as usize)),
+            None => (0..ctx.pos.len()).for_each(one),
+        }
+    }
 }
 
 impl WallCtx<'_> {
-    /// The contact of particle i (at x with velocities v, w) with wall wi, if they touch.
-    /// Without friction ω × (c − x) is normal to n and cannot change f_n, so w is not used.
-    #[inline]
+    /// Record the contact of particle i with wall wi, if `found` (distance, normal into the
+    /// wall), and add its force and torque to the particle.
+    #[inline(always)]
+    fn add<const FRICTION: bool>(
+        &self,
+        sink: &mut WallSink,
+        i: usize,
+        wi: usize,
+        wall: &Wall,
+        found: Option<(f64, Vec3)>,
+    ) {
+        let Some(found) = found else { return };
+        let w = if FRICTION { self.ang_vel[i] } else { Vec3::zeros() };
+        let wc = self.contact::<FRICTION>(i, wi, wall, found, w);
+        sink.force[i] += wc.force;
+        if FRICTION {
+            sink.torque[i] += wc.torque;
+        }
+        sink.out.push(wc);
+    }
+
+    /// The contact of particle i (angular velocity w) with wall wi at distance `dist` along the
+    /// normal `nw` into the wall. Without friction ω × (c − x) is normal to n and cannot change
+    /// f_n, so w is not used.
+    #[inline(always)]
     fn contact<const FRICTION: bool>(
         &self,
         i: usize,
         wi: usize,
         wall: &Wall,
-        x: Vec3,
-        v: Vec3,
+        (dist, nw): (f64, Vec3),
         w: Vec3,
-    ) -> Option<WallContact> {
+    ) -> WallContact {
+        let (x, v) = (self.pos[i], self.vel[i]);
         let r = self.radius[i];
-        let (dist, nw) = wall.contact(&x, r)?;
         let n = -nw;
         let overlap = r - dist;
         let law = &self.table[self.species[i] as usize * self.ns + wall.species];
@@ -1174,6 +1218,6 @@ impl WallCtx<'_> {
             wc.contact_torque = tau_c;
             wc.torque = tau_c + (cp - x).cross(&wc.force);
         }
-        Some(wc)
+        wc
     }
 }

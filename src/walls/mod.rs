@@ -19,6 +19,12 @@ use crate::math::{Quat, Vec3};
 pub use axisymmetric::Axisymmetric;
 pub use intersection::Polytope;
 
+/// Work that needs a wall's distance function d(x, r) → (d, n) (see [`Wall::with_distance`]).
+pub trait WithDistance {
+    type Out;
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) -> Self::Out;
+}
+
 /// The geometry of a wall.
 #[derive(Clone, Debug, PartialEq)]
 pub enum WallShape {
@@ -106,13 +112,31 @@ impl Wall {
     /// with interaction radius r; `None` when d ≥ r (no contact).
     #[inline]
     pub fn contact(&self, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
-        match &self.shape {
-            WallShape::Infinite { normal } => infinite::distance(normal, &self.position, x, r),
-            WallShape::Intersection(p) => {
-                let local = self.orientation.rotate_back(x - self.position);
-                p.distance(&local, r).map(|(d, n)| (d, self.orientation.rotate(n)))
+        struct At<'a>(&'a Vec3, f64);
+        impl WithDistance for At<'_> {
+            type Out = Option<(f64, Vec3)>;
+            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) -> Self::Out {
+                distance(self.0, self.1)
             }
-            WallShape::Axisymmetric(a) => a.distance(&self.position, &self.orientation.axis(), x, r),
+        }
+        self.with_distance(At(x, r))
+    }
+
+    /// Run `job` with this wall's distance function (as in [`Wall::contact`]) compiled for its
+    /// shape: a loop over many particles matches the shape once, not per particle.
+    #[inline]
+    pub fn with_distance<J: WithDistance>(&self, job: J) -> J::Out {
+        let o = &self.position;
+        match &self.shape {
+            WallShape::Infinite { normal } => job.run(|x, r| infinite::distance(normal, o, x, r)),
+            WallShape::Intersection(p) => {
+                let q = &self.orientation;
+                job.run(|x, r| p.distance(&q.rotate_back(x - o), r).map(|(d, n)| (d, q.rotate(n))))
+            }
+            WallShape::Axisymmetric(a) => {
+                let axis = self.orientation.axis();
+                job.run(|x, r| a.distance(o, &axis, x, r))
+            }
         }
     }
 
