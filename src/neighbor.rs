@@ -156,9 +156,11 @@ pub fn displacement2(x: &Vec3, x0: &[f32; 3], wrapped: bool, mi: &MinImage) -> f
 /// neighbours in memory. A function of the positions, radii and ids only.
 pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64) -> Vec<u32> {
     let grid = Grid::new(p, boundaries, cell);
-    let mut keys: Vec<(usize, u32, u32)> = (0..p.len()).map(|i| (grid.cell(&p.pos[i]), p.id[i], i as u32)).collect();
+    // one u64 per particle, (cell, id): the grid has at most 4 n + 64 < 2³² cells for any n a
+    // u32 id can count, and ids are unique, so no two keys tie
+    let mut keys: Vec<u64> = (0..p.len()).map(|i| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64).collect();
     keys.sort_unstable();
-    keys.into_iter().map(|(_, _, i)| i).collect()
+    keys.into_iter().map(|k| p.index_of[(k & 0xffff_ffff) as usize]).collect()
 }
 
 /// The cell grid of one build.
@@ -349,6 +351,20 @@ impl NeighborList {
     /// Force a rebuild at the next check (particles added, radii changed, state loaded).
     pub fn invalidate(&mut self) {
         self.valid = false;
+    }
+
+    /// Invalidate and give back the memory of the pairs and the per-particle buffers (before the
+    /// particles are reordered, which needs room for a copy of one array; the next build
+    /// allocates them again).
+    pub fn release(&mut self) {
+        self.invalidate();
+        self.pairs = Vec::new();
+        self.cross = Vec::new();
+        self.pos_at_build = Vec::new();
+        self.cell_of = Vec::new();
+        self.sorted = Vec::new();
+        self.fill = Vec::new();
+        self.search = Vec::new();
     }
 
     pub fn is_valid(&self) -> bool {

@@ -221,21 +221,26 @@ impl Simulation {
                 c.pending_pair_history.insert((p.id[pr[0] as usize], p.id[pr[1] as usize]), c.pair_hist[k]);
             }
         }
-        c.neighbors.pairs.clear();
-        c.pair_touch.clear();
-        c.neighbors.invalidate();
+        // the list is rebuilt after the move: its memory makes room for the copies
+        c.neighbors.release();
+        c.pair_force = Vec::new();
+        c.pair_touch = Vec::new();
+        c.pair_hist = Vec::new();
+        c.pair_torque = Vec::new();
+        // wall contacts follow their particles: by id across the move, sorted by (particle,
+        // wall) again after it
+        let lists = [&mut c.wall_contacts, &mut c.prev_wall_contacts];
+        for wc in lists.into_iter().flat_map(|l| l.iter_mut()) {
+            wc.particle = p.id[wc.particle as usize];
+        }
         self.particles.permute(&order);
         if let Some(g) = &mut self.gear {
             g.permute(&order);
         }
-        // wall contacts follow their particles, sorted by (particle, wall) again
-        let mut new_index = vec![0u32; order.len()];
-        for (k, &o) in order.iter().enumerate() {
-            new_index[o as usize] = k as u32;
-        }
+        let index_of = &self.particles.index_of;
         for list in [&mut c.wall_contacts, &mut c.prev_wall_contacts] {
             for wc in list.iter_mut() {
-                wc.particle = new_index[wc.particle as usize];
+                wc.particle = index_of[wc.particle as usize];
             }
             list.sort_unstable_by_key(|wc| (wc.particle, wc.wall));
         }

@@ -254,6 +254,47 @@ fn sorting_by_cell_keeps_restarts_and_threads_bit_identical() {
     assert!(straight.contact_records().iter().any(|r| r.history.sliding != Vec3::zeros()), "springs must be active");
 }
 
+/// The open contacts' springs by particle ids: pairs (lower id, higher id; the spring as seen
+/// from the lower) and wall contacts (id, −1 − wall).
+fn springs_by_id(s: &Simulation) -> Vec<((u32, i64), [u64; 3])> {
+    let (p, c) = (&s.particles, &s.contacts);
+    let bits = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+    let pair = |pr: &[u32; 2], h: &dem::contact::History| {
+        let (a, b) = (p.id[pr[0] as usize], p.id[pr[1] as usize]);
+        if a < b { ((a, b as i64), bits(h.sliding)) } else { ((b, a as i64), bits(-h.sliding)) }
+    };
+    let mut out: Vec<_> = c
+        .neighbors
+        .pairs
+        .iter()
+        .zip(&c.pair_hist)
+        .filter(|(_, h)| h.sliding != Vec3::zeros())
+        .map(|(pr, h)| pair(pr, h))
+        .chain(
+            c.wall_contacts
+                .iter()
+                .map(|wc| ((p.id[wc.particle as usize], -1 - wc.wall as i64), bits(wc.history.sliding))),
+        )
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn sorting_by_cell_carries_every_spring() {
+    let mut s = settle_n(21);
+    s.prepare().unwrap();
+    for _ in 0..999 {
+        s.step();
+    }
+    let before = springs_by_id(&s);
+    assert!(before.iter().any(|(k, _)| k.1 < 0) && before.iter().any(|(k, _)| k.1 >= 0), "pair and wall springs");
+    s.sort_by_cell();
+    assert!(s.particles.id.iter().enumerate().any(|(k, &id)| k != id as usize), "no reorder happened");
+    s.rebuild_contacts();
+    assert_eq!(springs_by_id(&s), before);
+}
+
 #[test]
 fn candidate_wall_lists_miss_no_contact() {
     // particles flying around a plane, a prism and a funnel: at every step, every particle-wall
