@@ -1158,12 +1158,14 @@ impl WallCtx<'_> {
     ) {
         let Some(found) = found else { return };
         let w = if FRICTION { self.ang_vel[i] } else { Vec3::zeros() };
-        let wc = self.contact::<FRICTION>(i, wi, wall, found, w);
+        // filled in place: a record built aside and moved in is copied through the stack
+        sink.out.push(WallContact::EMPTY);
+        let wc = sink.out.last_mut().expect("pushed above");
+        self.contact::<FRICTION>(wc, i, wi, wall, found, w);
         sink.force[i] += wc.force;
         if FRICTION {
             sink.torque[i] += wc.torque;
         }
-        sink.out.push(wc);
     }
 
     /// The contact of particle i (angular velocity w) with wall wi at distance `dist` along the
@@ -1172,12 +1174,13 @@ impl WallCtx<'_> {
     #[inline(always)]
     fn contact<const FRICTION: bool>(
         &self,
+        wc: &mut WallContact,
         i: usize,
         wi: usize,
         wall: &Wall,
         (dist, nw): (f64, Vec3),
         w: Vec3,
-    ) -> WallContact {
+    ) {
         let (x, v) = (self.pos[i], self.vel[i]);
         let r = self.radius[i];
         let n = -nw;
@@ -1192,18 +1195,13 @@ impl WallCtx<'_> {
         let v_rel = if FRICTION { v + w.cross(&(cp - x)) } else { v } - wall.velocity_at(&cp);
         let vn = v_rel.dot(&n);
         let fnm = normal::force(kn, gn, overlap, vn);
-        let mut wc = WallContact {
-            particle: i as u32,
-            wall: wi as u32,
-            force: n * fnm,
-            torque: Vec3::zeros(),
-            contact_torque: Vec3::zeros(),
-            contact_point: cp,
-            overlap,
-            normal: n,
-            normal_force: fnm,
-            history: History::default(),
-        };
+        wc.particle = i as u32;
+        wc.wall = wi as u32;
+        wc.force = n * fnm;
+        wc.contact_point = cp;
+        wc.overlap = overlap;
+        wc.normal = n;
+        wc.normal_force = fnm;
         if FRICTION {
             let key = (i as u32, wi as u32);
             if let Ok(j) = self.prev.binary_search_by_key(&key, |c| (c.particle, c.wall)) {
@@ -1223,6 +1221,5 @@ impl WallCtx<'_> {
             wc.contact_torque = tau_c;
             wc.torque = tau_c + (cp - x).cross(&wc.force);
         }
-        wc
     }
 }

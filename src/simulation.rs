@@ -32,6 +32,22 @@ pub struct WallContact {
     pub history: History,
 }
 
+impl WallContact {
+    /// A record to fill: no force, no spring.
+    pub const EMPTY: WallContact = WallContact {
+        particle: 0,
+        wall: 0,
+        force: Vec3::new(0.0, 0.0, 0.0),
+        torque: Vec3::new(0.0, 0.0, 0.0),
+        contact_torque: Vec3::new(0.0, 0.0, 0.0),
+        contact_point: Vec3::new(0.0, 0.0, 0.0),
+        overlap: 0.0,
+        normal: Vec3::new(0.0, 0.0, 0.0),
+        normal_force: 0.0,
+        history: History::ZERO,
+    };
+}
+
 /// What the force loop must model for this scene (decided when a run starts).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Model {

@@ -23,6 +23,13 @@ pub struct History {
 }
 
 impl History {
+    /// No spring stretched (the default).
+    pub const ZERO: History = History {
+        sliding: Vec3::new(0.0, 0.0, 0.0),
+        rolling: Vec3::new(0.0, 0.0, 0.0),
+        torsion: Vec3::new(0.0, 0.0, 0.0),
+    };
+
     pub fn is_zero(&self) -> bool {
         *self == History::default()
     }
