@@ -996,18 +996,42 @@ impl PassOut {
 impl ParticleCtx<'_> {
     fn run<const FRICTION: bool, const PERIODIC: bool>(&self, start: usize, st: ParticleState) -> PassOut {
         // the loop is compiled for each combination, so nothing is re-tested per particle
-        match (self.kin.is_some(), self.forces) {
-            (true, true) => self.run_t::<FRICTION, PERIODIC, true, true>(start, st),
-            (true, false) => self.run_t::<FRICTION, PERIODIC, true, false>(start, st),
-            (false, true) => self.run_t::<FRICTION, PERIODIC, false, true>(start, st),
-            (false, false) => PassOut::default(),
+        match (self.kin, self.forces) {
+            (Some(k), true) => self.run_kin::<FRICTION, PERIODIC, true>(k, start, st),
+            (Some(k), false) => self.run_kin::<FRICTION, PERIODIC, false>(k, start, st),
+            (None, true) => self.run_t::<FRICTION, PERIODIC, false, true, false, false>(start, st),
+            (None, false) => PassOut::default(),
         }
     }
 
-    /// Particles start.. of one chunk: kinematics of step 2 (`KIN`) and the body forces
-    /// m g − b v (`FORCES`; torques start at zero).
+    /// The kinematic variants: explicit Euler or not, rotation or not.
     #[inline(always)]
-    fn run_t<const FRICTION: bool, const PERIODIC: bool, const KIN: bool, const FORCES: bool>(
+    fn run_kin<const FRICTION: bool, const PERIODIC: bool, const FORCES: bool>(
+        &self,
+        k: Kinematics,
+        start: usize,
+        st: ParticleState,
+    ) -> PassOut {
+        match (k.explicit, k.rotation) {
+            (false, false) => self.run_t::<FRICTION, PERIODIC, true, FORCES, false, false>(start, st),
+            (false, true) => self.run_t::<FRICTION, PERIODIC, true, FORCES, false, true>(start, st),
+            (true, false) => self.run_t::<FRICTION, PERIODIC, true, FORCES, true, false>(start, st),
+            (true, true) => self.run_t::<FRICTION, PERIODIC, true, FORCES, true, true>(start, st),
+        }
+    }
+
+    /// Particles start.. of one chunk: kinematics of step 2 (`KIN`; explicit Euler with
+    /// `EXPLICIT`, angular too with `ROTATION`) and the body forces m g − b v (`FORCES`; torques
+    /// start at zero).
+    #[inline(always)]
+    fn run_t<
+        const FRICTION: bool,
+        const PERIODIC: bool,
+        const KIN: bool,
+        const FORCES: bool,
+        const EXPLICIT: bool,
+        const ROTATION: bool,
+    >(
         &self,
         start: usize,
         st: ParticleState,
@@ -1019,7 +1043,7 @@ impl ParticleCtx<'_> {
         assert!(orientation.len() == n && wrapped.len() == n);
         let inv_mass = &self.inv_mass[start..start + n];
         let inv_inertia = &self.inv_inertia[start..start + n];
-        let Kinematics { pending, before, explicit, rotation, dt } = self.kin.unwrap_or(Kinematics::NONE);
+        let Kinematics { pending, before, dt, .. } = self.kin.unwrap_or(Kinematics::NONE);
         let mut out = PassOut::default();
         let (mut max2, mut sum2, mut drift2) = (0.0f64, 0.0f64, 0.0f64);
         for o in 0..n {
@@ -1032,7 +1056,7 @@ impl ParticleCtx<'_> {
                 if pending != 0.0 {
                     v += f * (im * pending);
                 }
-                if explicit {
+                if EXPLICIT {
                     x += v * dt;
                     drift2 = max_nan_blind(drift2, v.norm_squared());
                     v += f * (im * before);
@@ -1040,7 +1064,7 @@ impl ParticleCtx<'_> {
                     v += f * (im * before);
                     x += v * dt;
                 }
-                if rotation {
+                if ROTATION {
                     let (w, t) = (&mut ang_vel[o], &torque[o]);
                     let ii = inv_inertia[o];
                     if pending != 0.0 {
@@ -1048,7 +1072,7 @@ impl ParticleCtx<'_> {
                     }
                     let w0 = *w;
                     *w += t * (ii * before);
-                    orientation[o].update_angular_displacement(if explicit { w0 } else { *w } * dt);
+                    orientation[o].update_angular_displacement(if EXPLICIT { w0 } else { *w } * dt);
                 }
                 if PERIODIC && self.mi.wrap(&mut x) && !wrapped[o] {
                     wrapped[o] = true;
@@ -1078,7 +1102,7 @@ impl ParticleCtx<'_> {
         }
         out.speeds = SpeedStats { max2, sum2 };
         // velocity Verlet and symplectic Euler drift with the new velocity
-        out.drift2 = if explicit { drift2 } else { max2 };
+        out.drift2 = if EXPLICIT { drift2 } else { max2 };
         if !sum2.is_finite() {
             // a NaN speed is blind to the maxima: let the drift bound fail, so the displacements
             // are measured (where a NaN counts as moved)
