@@ -75,12 +75,13 @@ pub struct NeighborList {
 }
 
 /// What one task of the candidate search reuses between builds: the pairs it found, its
-/// stencil, and the particles of the current stencil (index, position, radius + skin, same cell).
+/// stencil as runs of the cell-sorted particles, and the particles of those runs (index,
+/// position, radius + skin).
 #[derive(Clone, Debug, Default)]
 struct SearchBuf {
     pairs: Vec<[u32; 2]>,
-    stencil: Vec<usize>,
-    candidates: Vec<(u32, Vec3, f64, bool)>,
+    runs: Vec<(u32, u32)>,
+    candidates: Vec<(u32, Vec3, f64)>,
 }
 
 /// The inputs of the candidate search: particles sorted into the cells of the grid.
@@ -99,7 +100,7 @@ impl Search<'_> {
     /// The candidate pairs of the cells `cells` (flat indices, x fastest) with the cells of their
     /// stencils, each pair once, into `buf.pairs` as (min, max).
     fn run(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
-        let SearchBuf { pairs, stencil, candidates } = buf;
+        let SearchBuf { pairs, runs, candidates } = buf;
         pairs.clear();
         let (grid, p, half) = (self.grid, self.p, self.half);
         for c in cells {
@@ -108,31 +109,46 @@ impl Search<'_> {
                 continue;
             }
             let (cx, cy, cz) = (c % grid.n[0], (c / grid.n[0]) % grid.n[1], c / (grid.n[0] * grid.n[1]));
+            // the stencil as runs of the cell-sorted particles: cells next to each other along x
+            // are next to each other there; with the half stencil the own cell is paired with
+            // itself below, the runs are its forward neighbours
             if half {
-                grid.half_stencil(self.table, [cx, cy, cz], stencil);
+                grid.forward_runs(self.table, [cx, cy, cz], self.cell_start, runs);
             } else {
-                grid.stencil(cx, cy, cz, false, stencil);
+                grid.full_runs([cx, cy, cz], self.cell_start, runs);
             }
             // the candidates of this cell's stencil, gathered once
             candidates.clear();
-            for &c2 in stencil.iter() {
-                let (s1, e1) = (self.cell_start[c2] as usize, self.cell_start[c2 + 1] as usize);
-                for &b in &self.sorted[s1..e1] {
-                    candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.skin, c2 == c));
+            for &(s1, e1) in runs.iter() {
+                for &b in &self.sorted[s1 as usize..e1 as usize] {
+                    candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.skin));
                 }
             }
-            for &a in &self.sorted[s0..e0] {
+            let own = &self.sorted[s0..e0];
+            for (k, &a) in own.iter().enumerate() {
                 let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
-                for &(b, xb, reach_b, same_cell) in candidates.iter() {
-                    // within the own cell (or with the full stencil) take each pair once
-                    if (same_cell || !half) && b <= a {
-                        continue;
-                    }
+                let mut check = |b: u32, xb: &Vec3, reach_b: f64| {
                     let mut d = xa - xb;
                     self.mi.apply(&mut d);
                     let reach = ra + reach_b;
                     if d.norm_squared() < reach * reach {
                         pairs.push(if a < b { [a, b] } else { [b, a] });
+                    }
+                };
+                if half {
+                    // within the own cell, each pair once
+                    for &b in &own[k + 1..] {
+                        check(b, &p.pos[b as usize], p.radius[b as usize] + self.skin);
+                    }
+                    for (b, xb, reach_b) in candidates.iter() {
+                        check(*b, xb, *reach_b);
+                    }
+                } else {
+                    // the full stencil sees each pair from both sides: keep one
+                    for (b, xb, reach_b) in candidates.iter() {
+                        if *b > a {
+                            check(*b, xb, *reach_b);
+                        }
                     }
                 }
             }
@@ -250,62 +266,77 @@ impl Grid {
         })
     }
 
-    /// The own cell and its 13 forward neighbours (dz > 0, or dz = 0 and dy > 0, or dz = dy = 0
-    /// and dx > 0), from the neighbour table; valid when [`Grid::half_stencil_ok`].
-    fn half_stencil(&self, table: &[Vec<[usize; 3]>; 3], c: [usize; 3], out: &mut Vec<usize>) {
-        const FORWARD: [[usize; 3]; 14] = [
-            [1, 1, 1],
-            [2, 1, 1],
-            [0, 2, 1],
-            [1, 2, 1],
-            [2, 2, 1],
-            [0, 0, 2],
-            [1, 0, 2],
-            [2, 0, 2],
-            [0, 1, 2],
-            [1, 1, 2],
-            [2, 1, 2],
-            [0, 2, 2],
-            [1, 2, 2],
-            [2, 2, 2],
-        ];
+    /// The 13 forward neighbours of cell c (dz > 0, or dz = 0 and dy > 0, or dz = dy = 0 and
+    /// dx > 0) as runs [start, end) of the cell-sorted particles (`cell_start`), from the
+    /// neighbour table; valid when [`Grid::half_stencil_ok`]. A row of cells along x is one run,
+    /// or two where a periodic x wraps.
+    fn forward_runs(&self, table: &[Vec<[usize; 3]>; 3], c: [usize; 3], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
+        // rows (dy, dz) as offsets into the table (0: −1, 1: 0, 2: +1), and the dx they take
+        const ROWS: [(usize, usize, &[usize]); 5] =
+            [(1, 1, &[2]), (2, 1, &[0, 1, 2]), (0, 2, &[0, 1, 2]), (1, 2, &[0, 1, 2]), (2, 2, &[0, 1, 2])];
         out.clear();
-        for o in FORWARD {
-            let (x, y, z) = (table[0][c[0]][o[0]], table[1][c[1]][o[1]], table[2][c[2]][o[2]]);
-            if x != usize::MAX && y != usize::MAX && z != usize::MAX {
-                out.push((z * self.n[1] + y) * self.n[0] + x);
+        for (oy, oz, dxs) in ROWS {
+            self.row_runs(table, c, (oy, oz), dxs, cell_start, out);
+        }
+    }
+
+    /// All neighbours of cell c and itself (each cell once, also where a short periodic axis
+    /// makes −1 and +1 the same cell), as runs of the cell-sorted particles.
+    fn full_runs(&self, c: [usize; 3], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
+        out.clear();
+        let (ys, ny) = self.around(c[1], 1);
+        let (zs, nz) = self.around(c[2], 2);
+        let (xs, nx) = self.around(c[0], 0);
+        let mut xs = xs;
+        xs[..nx].sort_unstable();
+        for &z in &zs[..nz] {
+            for &y in &ys[..ny] {
+                self.push_runs((z * self.n[1] + y) * self.n[0], &xs[..nx], cell_start, out);
             }
         }
     }
 
-    /// Cells to pair with cell (cx, cy, cz): with `half`, itself and its 13 forward neighbours
-    /// (dz > 0, or dz = 0 and dy > 0, or dz = dy = 0 and dx > 0); otherwise all neighbours.
-    fn stencil(&self, cx: usize, cy: usize, cz: usize, half: bool, out: &mut Vec<usize>) {
-        out.clear();
-        let (xs, nx) = self.around(cx, 0);
-        let (ys, ny) = self.around(cy, 1);
-        let (zs, nz) = self.around(cz, 2);
-        let offset = |v: usize, c: usize, k: usize| -> isize {
-            let n = self.n[k] as isize;
-            let o = v as isize - c as isize;
-            if o > 1 {
-                o - n
-            } else if o < -1 {
-                o + n
-            } else {
-                o
+    /// The cells at offsets `dxs` along x in the row at table offsets (oy, oz) from cell c.
+    fn row_runs(
+        &self,
+        table: &[Vec<[usize; 3]>; 3],
+        c: [usize; 3],
+        (oy, oz): (usize, usize),
+        dxs: &[usize],
+        cell_start: &[u32],
+        out: &mut Vec<(u32, u32)>,
+    ) {
+        let (y, z) = (table[1][c[1]][oy], table[2][c[2]][oz]);
+        if y == usize::MAX || z == usize::MAX {
+            return;
+        }
+        let mut xs = [0usize; 3];
+        let mut m = 0;
+        for &o in dxs {
+            let x = table[0][c[0]][o];
+            if x != usize::MAX {
+                xs[m] = x;
+                m += 1;
             }
-        };
-        for &z in &zs[..nz] {
-            for &y in &ys[..ny] {
-                for &x in &xs[..nx] {
-                    let (dx, dy, dz) = (offset(x, cx, 0), offset(y, cy, 1), offset(z, cz, 2));
-                    if half && !(dz > 0 || (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))) {
-                        continue;
-                    }
-                    out.push((z * self.n[1] + y) * self.n[0] + x);
-                }
+        }
+        xs[..m].sort_unstable();
+        self.push_runs((z * self.n[1] + y) * self.n[0], &xs[..m], cell_start, out);
+    }
+
+    /// The cells `row + x` for the increasing distinct x of `xs`, merged into runs of
+    /// consecutive cells; empty runs are left out.
+    fn push_runs(&self, row: usize, xs: &[usize], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
+        let mut k = 0;
+        while k < xs.len() {
+            let mut j = k;
+            while j + 1 < xs.len() && xs[j + 1] == xs[j] + 1 {
+                j += 1;
             }
+            let (s, e) = (cell_start[row + xs[k]], cell_start[row + xs[j] + 1]);
+            if s < e {
+                out.push((s, e));
+            }
+            k = j + 1;
         }
     }
 
@@ -612,28 +643,74 @@ mod tests {
         p
     }
 
+    /// Every pair (a < c) closer than `reach`, by trying them all.
+    fn brute_force(p: &Particles, mi: &MinImage, reach: f64) -> Vec<[u32; 2]> {
+        let mut want = Vec::new();
+        for a in 0..p.len() {
+            for c in a + 1..p.len() {
+                let mut d = p.pos[a] - p.pos[c];
+                mi.apply(&mut d);
+                if d.norm() < reach {
+                    want.push([a as u32, c as u32]);
+                }
+            }
+        }
+        want
+    }
+
+    /// `n` particles at uniformly random places in [−0.5, 6.5)³ (radius 0.55): pairs in every
+    /// direction of the stencil.
+    fn cloud(n: usize) -> Particles {
+        let mut p = Particles::default();
+        let mut state = 99u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 7.0 - 0.5
+        };
+        for _ in 0..n {
+            let position = Vec3::new(uniform(), uniform(), uniform());
+            p.push(&ParticleData { position, radius: 0.55, ..Default::default() }, 1.0, 1.0);
+        }
+        p
+    }
+
     #[test]
     fn finds_exactly_the_brute_force_pairs() {
-        let p = lattice(7, 1.0, 0.55);
+        let p = cloud(600);
         let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let x = || PeriodicBoundary::new(Vec3::x(), -0.5, 6.5).unwrap();
+        let all = || {
+            vec![
+                x(),
+                PeriodicBoundary::new(Vec3::y(), -0.5, 6.5).unwrap(),
+                PeriodicBoundary::new(Vec3::z(), -0.5, 6.5).unwrap(),
+            ]
+        };
+        // a periodic axis of 2 cells (two layers of the lattice in 2.5 m): −1 and +1 are the
+        // same cell, the full stencil is used
+        let short = || vec![PeriodicBoundary::new(Vec3::y(), -0.5, 2.0).unwrap()];
+        let mut thin = Particles::default();
+        for i in (0..p.len()).filter(|&i| p.pos[i].y < 2.0) {
+            thin.push(&ParticleData { position: p.pos[i], radius: 0.55, ..Default::default() }, 1.0, 1.0);
+        }
+        assert_eq!(Grid::new(&thin, &short(), 1.2).n[1], 2);
+        for (name, p, b) in
+            [("none", &p, vec![]), ("x", &p, vec![x()]), ("xyz", &p, all()), ("short y", &thin, short())]
+        {
+            for parallel in [false, true] {
+                let mi = MinImage::from_boundaries(&b);
+                let mut nl = NeighborList::new(0.1);
+                two.install(|| nl.build(p, &b, &mi, parallel));
+                assert!(nl.pairs.windows(2).all(|w| w[0] < w[1]), "pairs sorted by (P, I)");
+                assert_eq!(nl.pairs, brute_force(p, &mi, 1.2), "periodic {name}, parallel={parallel}");
+            }
+        }
         for (periodic, parallel) in [(false, false), (true, false), (false, true), (true, true)] {
-            let b = if periodic { vec![PeriodicBoundary::new(Vec3::x(), -0.5, 6.5).unwrap()] } else { vec![] };
+            let b = if periodic { vec![x()] } else { vec![] };
             let mi = MinImage::from_boundaries(&b);
             let mut nl = NeighborList::new(0.1);
             two.install(|| nl.build(&p, &b, &mi, parallel));
-            let got: Vec<[u32; 2]> = nl.pairs.clone();
-            assert!(got.windows(2).all(|w| w[0] < w[1]), "pairs sorted by (P, I)");
-            let mut want = Vec::new();
-            for a in 0..p.len() {
-                for c in a + 1..p.len() {
-                    let mut d = p.pos[a] - p.pos[c];
-                    mi.apply(&mut d);
-                    if d.norm() < 1.1 + 0.1 {
-                        want.push([a as u32, c as u32]);
-                    }
-                }
-            }
-            assert_eq!(got, want, "periodic={periodic} parallel={parallel}");
+            let want = brute_force(&p, &mi, 1.2);
             // wall candidates: in increasing order, serial or parallel
             let near = |i: usize, w: usize| p.pos[i][w] < 2.0;
             two.install(|| nl.build_wall_lists(p.len(), 2, |_| false, near));
@@ -663,42 +740,23 @@ mod tests {
         }
     }
 
-    /// With all particles at one z the grid is one cell thick and each cell is paired with the
-    /// 9 cells of the 2D stencil (5 for the half stencil), against 27 (14) in 3D; with fewer than
-    /// two particles the build stops before the grid.
+    /// With all particles at one z the grid is one cell thick (the stencil is the 2D one: its
+    /// rows at z ± 1 fall outside), and the list is still every pair once; with fewer than two
+    /// particles the build stops before the grid.
     #[test]
-    fn flat_scenes_use_the_2d_stencil_and_single_particles_no_grid() {
+    fn flat_scenes_use_a_one_cell_thick_grid_and_single_particles_no_grid() {
         let mut flat = Particles::default();
-        let mut solid = Particles::default();
         for i in 0..6 {
             for j in 0..6 {
                 let d =
-                    ParticleData { position: Vec3::new(i as f64, j as f64, 0.5), radius: 0.4, ..Default::default() };
+                    ParticleData { position: Vec3::new(i as f64, j as f64, 0.5), radius: 0.55, ..Default::default() };
                 flat.push(&d, 1.0, 1.0);
-                for k in 0..6 {
-                    let d = ParticleData { position: Vec3::new(i as f64, j as f64, k as f64), ..d.clone() };
-                    solid.push(&d, 1.0, 1.0);
-                }
             }
         }
-        let cells = |p: &Particles, half: bool| {
-            let g = Grid::new(p, &[], 1.0);
-            let mut out = Vec::new();
-            let mut most = 0;
-            for cz in 0..g.n[2] {
-                for cy in 0..g.n[1] {
-                    for cx in 0..g.n[0] {
-                        g.stencil(cx, cy, cz, half, &mut out);
-                        most = most.max(out.len());
-                    }
-                }
-            }
-            (g.n[2], most)
-        };
-        assert_eq!(cells(&flat, false), (1, 9));
-        assert_eq!(cells(&flat, true), (1, 5));
-        assert_eq!(cells(&solid, false).1, 27);
-        assert_eq!(cells(&solid, true).1, 14);
+        assert_eq!(Grid::new(&flat, &[], 1.2).n[2], 1);
+        let mut nl = NeighborList::new(0.1);
+        nl.build(&flat, &[], &MinImage::default(), false);
+        assert_eq!(nl.pairs, brute_force(&flat, &MinImage::default(), 1.2));
         let mut one = Particles::default();
         one.push(&ParticleData { radius: 0.4, ..Default::default() }, 1.0, 1.0);
         let mut nl = NeighborList::new(0.1);
