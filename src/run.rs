@@ -309,11 +309,16 @@ pub fn run(
             }
         }
     })();
-    // whatever happened, leave full-step velocities behind
-    if let Ok(mut s) = sim.try_borrow_mut() {
-        s.sync_velocities();
-    }
+    // whatever happened, leave full-step velocities behind and the outputs complete
+    let synced = match sim.try_borrow_mut() {
+        Ok(mut s) => {
+            s.sync_velocities();
+            writer.sync(&mut s)
+        }
+        Err(_) => Ok(()),
+    };
     result?;
+    synced?;
     if summary.reached_end && ctl.final_write {
         writer.write_final(&mut sim.borrow_mut())?;
     }

@@ -7,8 +7,11 @@
 //!   one `write` call when it is saved, so a killed run leaves complete records;
 //! * restart files (and the `.xballs`/`.py` scripts) are written to `<file>.tmp` and renamed over
 //!   the file ([`write_atomic`]), so a restart file is never half-written: a failed write leaves
-//!   the previous one as it was; small scenes format and write theirs on a helper thread from a
-//!   copy of the state, one at a time, and the end of a run or an interrupt waits for it;
+//!   the previous one as it was;
+//! * small scenes format and write their saves on a worker thread, from a copy of the state
+//!   taken when the save is due, in order: the restart file of a save is written after its other
+//!   records, so the lengths it records are on disk; the end of a run, a failure and an
+//!   interrupt wait for the worker (a killed process loses at most the saves still queued);
 //! * the restart file records how long each appended file was when it was written
 //!   ([`AppendedLengths`](crate::files::AppendedLengths)); a writer [resuming](OutputWriter::resume)
 //!   from it cuts the files back to those lengths before appending, so a run killed after its
@@ -29,31 +32,34 @@ use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// Writes a simulation's output files into one directory.
+///
+/// What a save writes is decided and counted on the stepping thread ([`OutputWriter::write_due`]);
+/// for scenes up to [`BACKGROUND_MAX_PARTICLES`] particles the formatting and writing happen on a
+/// worker thread, from a copy of the state, in save order (at most [`QUEUED_SAVES`] saves behind),
+/// while the run goes on. The files, the lengths the restart files record and the lists of files
+/// written are complete once the writer is synced: [`OutputWriter::sync`], [`OutputWriter::write_final`],
+/// [`OutputWriter::write_restart_now`], and the end of [`crate::run::run`] do it.
 pub struct OutputWriter {
     dir: PathBuf,
-    append: bool,
     enabled: bool,
-    /// Open ONE_FILE streams, indexed by [`Stream`].
-    streams: [Option<OneFile>; 3],
-    pvd_particles: Option<Pvd>,
-    pvd_walls: Option<Pvd>,
     scripts_written: bool,
-    written: BTreeSet<PathBuf>,
-    last_restart: Option<PathBuf>,
-    notes: Vec<String>,
-    /// The restart file being formatted and written on another thread, if any.
-    pending_restart: Option<(PathBuf, std::thread::JoinHandle<Result<()>>)>,
+    /// The open files and what was written: here, or on the worker's thread while it runs.
+    files: Option<Files>,
+    worker: Option<Worker>,
 }
 
-/// Scenes up to this many particles write their restart files on another thread, from a copy of
-/// the state, while the run goes on (the copy costs far less than formatting the file; above
-/// this the copy's memory counts, and the file is written in the step).
-const BACKGROUND_RESTART_MAX_PARTICLES: usize = 65_536;
+/// Scenes up to this many particles format and write their outputs on a worker thread, from a
+/// copy of the state (the copy costs far less than the formatting; above this the copy's memory
+/// counts, and the files are written in the step).
+pub const BACKGROUND_MAX_PARTICLES: usize = 65_536;
+
+/// Saves the worker may be behind before a new one waits for it.
+pub const QUEUED_SAVES: usize = 2;
 
 impl Drop for OutputWriter {
-    /// A restart file still being written is finished (its error was the run's to report).
+    /// Outputs still being written are finished (their error was the run's to report).
     fn drop(&mut self) {
-        let _ = self.finish_restart();
+        let _ = self.join_worker();
     }
 }
 
@@ -71,28 +77,62 @@ struct OneFile {
     len: u64,
 }
 
+/// The open files of a writer and what it wrote.
+struct Files {
+    dir: PathBuf,
+    append: bool,
+    /// Open ONE_FILE streams, indexed by [`Stream`].
+    streams: [Option<OneFile>; 3],
+    pvd_particles: Option<Pvd>,
+    pvd_walls: Option<Pvd>,
+    written: BTreeSet<PathBuf>,
+    last_restart: Option<PathBuf>,
+    notes: Vec<String>,
+}
+
+/// What one save writes, decided (and counted in the state's output settings) when it is due.
+#[derive(Default)]
+struct Save {
+    /// The `.xballs` and `.py` scripts (the first save).
+    scripts: bool,
+    data: Option<PathBuf>,
+    fstat: Option<PathBuf>,
+    ene: Option<PathBuf>,
+    /// `<name>Particle_<k>.vtu` and `<name>Wall_<k>.vtu`.
+    particles_vtu: Option<u64>,
+    walls_vtu: Option<u64>,
+    restart: Option<PathBuf>,
+}
+
+/// The thread that writes the saves of a small scene, from copies of its state.
+struct Worker {
+    jobs: std::sync::mpsc::SyncSender<(Save, Box<Simulation>)>,
+    /// Set when a save failed: the worker stops, the next save or sync reports the error.
+    failed: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    handle: std::thread::JoinHandle<(Files, Option<crate::files::AppendedLengths>, Result<()>)>,
+}
+
 impl OutputWriter {
     /// Write into `dir` (created if missing); files of a previous run are replaced.
     pub fn new(dir: impl Into<PathBuf>) -> Self {
-        OutputWriter {
-            dir: dir.into(),
+        let dir = dir.into();
+        let files = Files {
+            dir: dir.clone(),
             append: false,
-            enabled: true,
             streams: [None, None, None],
             pvd_particles: None,
             pvd_walls: None,
-            scripts_written: false,
             written: BTreeSet::new(),
             last_restart: None,
             notes: Vec::new(),
-            pending_restart: None,
-        }
+        };
+        OutputWriter { dir, enabled: true, scripts_written: false, files: Some(files), worker: None }
     }
 
     /// Append to existing files instead of replacing them (continuing a restarted run); each
     /// file is first cut back to the length the simulation's restart state records for it.
     pub fn appending(mut self, append: bool) -> Self {
-        self.append = append;
+        self.files_mut().append = append;
         self
     }
 
@@ -107,19 +147,20 @@ impl OutputWriter {
         &self.dir
     }
 
-    /// Files written so far, sorted.
+    /// Files written so far, sorted (complete once synced).
     pub fn files_written(&self) -> Vec<PathBuf> {
-        self.written.iter().cloned().collect()
+        self.files.as_ref().map(|f| f.written.iter().cloned().collect()).unwrap_or_default()
     }
 
-    /// The restart file this writer wrote last (the last good state on disk).
+    /// The restart file this writer wrote last (the last good state on disk; known once synced).
     pub fn last_restart(&self) -> Option<&Path> {
-        self.last_restart.as_deref()
+        self.files.as_ref().and_then(|f| f.last_restart.as_deref())
     }
 
-    /// What the writer did that a user should know (files cut back on resuming), since the last call.
+    /// What the writer did that a user should know (files cut back on resuming), since the last
+    /// call (complete once synced).
     pub fn take_notes(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.notes)
+        self.files.as_mut().map(|f| std::mem::take(&mut f.notes)).unwrap_or_default()
     }
 
     /// Open now the files an appending writer continues (instead of at their first save), so
@@ -128,6 +169,178 @@ impl OutputWriter {
         if !self.enabled {
             return Ok(());
         }
+        self.sync(sim)?;
+        self.files_mut().resume(sim)
+    }
+
+    /// Whether some file will be written at `step`.
+    pub fn is_due(&self, sim: &Simulation, step: u64) -> bool {
+        self.enabled && sim.output.any_due(step)
+    }
+
+    /// Write every file that is due at the current step.
+    pub fn write_due(&mut self, sim: &mut Simulation) -> Result<()> {
+        if self.is_due(sim, sim.steps) {
+            self.write(sim, false)?;
+        }
+        Ok(())
+    }
+
+    /// Write every file that is switched on, due or not (end of a run); everything is complete
+    /// on disk when this returns.
+    pub fn write_final(&mut self, sim: &mut Simulation) -> Result<()> {
+        if self.enabled {
+            self.write(sim, true)?;
+        }
+        self.sync(sim)
+    }
+
+    /// Wait for the saves being written on the worker thread, report their error, and bring the
+    /// lengths of the appended files into `sim` (its next restart file records them).
+    pub fn sync(&mut self, sim: &mut Simulation) -> Result<()> {
+        let (lengths, result) = self.join_worker();
+        if let Some(l) = lengths {
+            sim.output.lengths = l;
+        }
+        result
+    }
+
+    /// Write a restart file of the current state now, outside the save schedule (an interrupted
+    /// run), to the restart file's base name (`<name>.restart`) whatever its file type; the
+    /// counters and the schedule stay as they are, so a run continued from it writes what the
+    /// uninterrupted run would have written. Returns its path.
+    pub fn write_restart_now(&mut self, sim: &mut Simulation) -> Result<PathBuf> {
+        self.sync(sim)?;
+        sim.sync_velocities();
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        let name = sim.output.restart.name.clone().unwrap_or_else(|| format!("{}.restart", sim.name));
+        let path = self.dir.join(name);
+        self.files_mut().write_restart(sim, &path)?;
+        Ok(path)
+    }
+
+    fn files_mut(&mut self) -> &mut Files {
+        self.files.as_mut().expect("the writer's files are here unless a worker runs, and callers sync first")
+    }
+
+    /// Decide and count what is due, then write it here or hand it to the worker.
+    fn write(&mut self, sim: &mut Simulation, force: bool) -> Result<()> {
+        sim.sync_velocities();
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        let save = self.plan(sim, force);
+        if sim.particles.len() > BACKGROUND_MAX_PARTICLES {
+            self.sync(sim)?;
+            return self.files_mut().write(&save, sim);
+        }
+        if self.worker.as_ref().is_some_and(|w| w.failed.load(std::sync::atomic::Ordering::Acquire)) {
+            // the worker stopped at an error: report it
+            self.sync(sim)?;
+        }
+        let worker = match &mut self.worker {
+            Some(w) => w,
+            None => {
+                let files = self.files.take().expect("no worker runs, so the files are here");
+                self.worker.insert(Worker::start(files))
+            }
+        };
+        if worker.jobs.send((save, Box::new(sim.clone()))).is_err() {
+            // the worker ended early: at an error, which the sync reports
+            self.sync(sim)?;
+        }
+        Ok(())
+    }
+
+    /// What is due now (everything switched on with `force`), counted in the state's settings:
+    /// a forced save off the schedule is counted but leaves the schedule alone.
+    fn plan(&mut self, sim: &mut Simulation, force: bool) -> Save {
+        let step = sim.steps;
+        let mut save = Save { scripts: !self.scripts_written, ..Save::default() };
+        self.scripts_written = true;
+        let due = |f: &FileSettings| f.file_type.is_on() && (force || f.is_due(step));
+        let mark = |f: &mut FileSettings| if f.is_due(step) { f.mark_saved(step) } else { f.mark_extra_save() };
+        let name = sim.name.clone();
+        let out = &mut sim.output;
+        if due(&out.data) {
+            mark(&mut out.data);
+            save.data = Some(numbered(&self.dir, &name, &out.data, "data"));
+        }
+        if due(&out.fstat) {
+            mark(&mut out.fstat);
+            save.fstat = Some(numbered(&self.dir, &name, &out.fstat, "fstat"));
+        }
+        if due(&out.ene) {
+            mark(&mut out.ene);
+            save.ene = Some(numbered(&self.dir, &name, &out.ene, "ene"));
+        }
+        let vtk_scheduled = out.vtk_due(step);
+        if vtk_scheduled || (force && (out.particles_vtk || out.walls_vtk.is_on())) {
+            if vtk_scheduled {
+                out.vtk_last_saved_step = Some(step);
+            }
+            if out.particles_vtk {
+                save.particles_vtu = Some(out.vtk_particle_counter);
+                out.vtk_particle_counter += 1;
+            }
+            let once_done = out.walls_vtk == FileType::OneFile && out.vtk_wall_counter > 0;
+            if out.walls_vtk.is_on() && !once_done && !sim.walls.is_empty() {
+                save.walls_vtu = Some(out.vtk_wall_counter);
+                out.vtk_wall_counter += 1;
+            }
+        }
+        if due(&out.restart) {
+            mark(&mut out.restart);
+            save.restart = Some(numbered(&self.dir, &name, &out.restart, "restart"));
+        }
+        save
+    }
+
+    /// Wait for the worker (if one runs) and take the files back: the appended files' lengths
+    /// after its last save, and its error.
+    fn join_worker(&mut self) -> (Option<crate::files::AppendedLengths>, Result<()>) {
+        let Some(Worker { jobs, handle, .. }) = self.worker.take() else { return (None, Ok(())) };
+        drop(jobs);
+        match handle.join() {
+            Ok((files, lengths, result)) => {
+                self.files = Some(files);
+                (lengths, result)
+            }
+            Err(_) => {
+                let e = Error::io(&self.dir, std::io::Error::other("the thread writing the outputs failed"));
+                (None, Err(e))
+            }
+        }
+    }
+}
+
+impl Worker {
+    /// A thread that writes the saves it is sent, in order, until the sender is dropped or a
+    /// save fails. The appended files' lengths are carried from save to save (each copy of the
+    /// state was taken before the previous saves were written).
+    fn start(mut files: Files) -> Worker {
+        let (jobs, rx) = std::sync::mpsc::sync_channel::<(Save, Box<Simulation>)>(QUEUED_SAVES);
+        let failed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = failed.clone();
+        let handle = std::thread::spawn(move || {
+            let mut lengths = None;
+            for (save, mut sim) in rx {
+                if let Some(l) = lengths {
+                    sim.output.lengths = l;
+                }
+                let result = files.write(&save, &mut sim);
+                lengths = Some(sim.output.lengths);
+                if result.is_err() {
+                    flag.store(true, std::sync::atomic::Ordering::Release);
+                    return (files, lengths, result);
+                }
+            }
+            (files, lengths, Ok(()))
+        });
+        Worker { jobs, failed, handle }
+    }
+}
+
+impl Files {
+    fn resume(&mut self, sim: &mut Simulation) -> Result<()> {
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
         for which in [Stream::Data, Stream::Ene, Stream::Fstat] {
             if settings(sim, which).file_type == FileType::OneFile {
@@ -146,119 +359,22 @@ impl OutputWriter {
         Ok(())
     }
 
-    /// Whether some file will be written at `step`.
-    pub fn is_due(&self, sim: &Simulation, step: u64) -> bool {
-        self.enabled && sim.output.any_due(step)
-    }
-
-    /// Write every file that is due at the current step.
-    pub fn write_due(&mut self, sim: &mut Simulation) -> Result<()> {
-        if self.is_due(sim, sim.steps) {
-            self.write(sim, false)?;
-        }
-        Ok(())
-    }
-
-    /// Write every file that is switched on, due or not (end of a run); the restart file is
-    /// complete on disk when this returns.
-    pub fn write_final(&mut self, sim: &mut Simulation) -> Result<()> {
-        if self.enabled {
-            self.write(sim, true)?;
-        }
-        self.finish_restart()
-    }
-
-    /// Write a restart file of the current state now, outside the save schedule (an interrupted
-    /// run), to the restart file's base name (`<name>.restart`) whatever its file type; the
-    /// counters and the schedule stay as they are, so a run continued from it writes what the
-    /// uninterrupted run would have written. Returns its path.
-    pub fn write_restart_now(&mut self, sim: &mut Simulation) -> Result<PathBuf> {
-        sim.sync_velocities();
-        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
-        let name = sim.output.restart.name.clone().unwrap_or_else(|| format!("{}.restart", sim.name));
-        let path = self.dir.join(name);
-        self.write_restart(sim, &path)?;
-        self.finish_restart()?;
-        Ok(path)
-    }
-
-    fn write(&mut self, sim: &mut Simulation, force: bool) -> Result<()> {
-        sim.sync_velocities();
-        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
-        let step = sim.steps;
-        if !self.scripts_written {
+    /// Format and write one save of `sim` (its output settings counted for this save already),
+    /// recording the appended files' new lengths in `sim`.
+    fn write(&mut self, save: &Save, sim: &mut Simulation) -> Result<()> {
+        if save.scripts {
             self.write_scripts(sim)?;
         }
-        let due = |f: &FileSettings| f.file_type.is_on() && (force || f.is_due(step));
-        // a forced save off the schedule is counted but leaves the schedule alone
-        let mark = |f: &mut FileSettings| if f.is_due(step) { f.mark_saved(step) } else { f.mark_extra_save() };
-        if due(&sim.output.data) {
-            mark(&mut sim.output.data);
-            let text = data::block(sim);
-            self.emit(sim, Stream::Data, &text)?;
+        if let Some(path) = &save.data {
+            self.emit(sim, Stream::Data, path, &data::block(sim))?;
         }
-        if due(&sim.output.fstat) {
-            mark(&mut sim.output.fstat);
-            let text = fstat::block(sim);
-            self.emit(sim, Stream::Fstat, &text)?;
+        if let Some(path) = &save.fstat {
+            self.emit(sim, Stream::Fstat, path, &fstat::block(sim))?;
         }
-        if due(&sim.output.ene) {
-            mark(&mut sim.output.ene);
-            let text = ene::line(sim);
-            self.emit(sim, Stream::Ene, &text)?;
+        if let Some(path) = &save.ene {
+            self.emit(sim, Stream::Ene, path, &ene::line(sim))?;
         }
-        let vtk_scheduled = sim.output.vtk_due(step);
-        if vtk_scheduled || (force && (sim.output.particles_vtk || sim.output.walls_vtk.is_on())) {
-            self.write_vtk(sim, vtk_scheduled)?;
-        }
-        if due(&sim.output.restart) {
-            mark(&mut sim.output.restart);
-            let path = self.numbered(sim, &sim.output.restart.clone(), "restart");
-            self.write_restart(sim, &path)?;
-        }
-        Ok(())
-    }
-
-    /// Write a restart file (atomically), in the background for small scenes: one at a time,
-    /// so an error of the previous one is reported here, at the next save, or at the end.
-    fn write_restart(&mut self, sim: &Simulation, path: &Path) -> Result<()> {
-        self.finish_restart()?;
-        if sim.particles.len() <= BACKGROUND_RESTART_MAX_PARTICLES {
-            let (state, to) = (sim.clone(), path.to_path_buf());
-            let handle = std::thread::spawn(move || write_atomic(&to, &restart::to_string(&state)));
-            self.pending_restart = Some((path.to_path_buf(), handle));
-            Ok(())
-        } else {
-            write_atomic(path, &restart::to_string(sim))?;
-            self.restart_written(path.to_path_buf());
-            Ok(())
-        }
-    }
-
-    /// Wait for the restart file being written in the background, and report its error.
-    pub fn finish_restart(&mut self) -> Result<()> {
-        let Some((path, handle)) = self.pending_restart.take() else { return Ok(()) };
-        let done = handle.join();
-        done.unwrap_or_else(|_| Err(Error::io(&path, std::io::Error::other("the thread writing it failed"))))?;
-        self.restart_written(path);
-        Ok(())
-    }
-
-    /// A restart file is complete on disk: the last good one.
-    fn restart_written(&mut self, path: PathBuf) {
-        self.written.insert(path.clone());
-        self.last_restart = Some(path);
-    }
-
-    fn write_vtk(&mut self, sim: &mut Simulation, scheduled: bool) -> Result<()> {
-        let step = sim.steps;
-        let out = &mut sim.output;
-        if scheduled {
-            out.vtk_last_saved_step = Some(step);
-        }
-        if out.particles_vtk {
-            let k = out.vtk_particle_counter;
-            out.vtk_particle_counter += 1;
+        if let Some(k) = save.particles_vtu {
             let file = format!("{}Particle_{k}.vtu", sim.name);
             let path = self.dir.join(&file);
             vtk::write_particles(sim, &path)?;
@@ -270,11 +386,7 @@ impl OutputWriter {
             sim.output.lengths.particles_pvd = Some(len);
             self.written.insert(pvd);
         }
-        let walls = sim.output.walls_vtk;
-        let once_done = walls == FileType::OneFile && sim.output.vtk_wall_counter > 0;
-        if walls.is_on() && !once_done && !sim.walls.is_empty() {
-            let k = sim.output.vtk_wall_counter;
-            sim.output.vtk_wall_counter += 1;
+        if let Some(k) = save.walls_vtu {
             let file = format!("{}Wall_{k}.vtu", sim.name);
             let path = self.dir.join(&file);
             vtk::write_walls(sim, &path)?;
@@ -286,11 +398,21 @@ impl OutputWriter {
             sim.output.lengths.walls_pvd = Some(len);
             self.written.insert(pvd);
         }
+        if let Some(path) = &save.restart {
+            self.write_restart(sim, path)?;
+        }
+        Ok(())
+    }
+
+    /// Write a restart file (atomically): then it is the last good one.
+    fn write_restart(&mut self, sim: &Simulation, path: &Path) -> Result<()> {
+        write_atomic(path, &restart::to_string(sim))?;
+        self.written.insert(path.to_path_buf());
+        self.last_restart = Some(path.to_path_buf());
         Ok(())
     }
 
     fn write_scripts(&mut self, sim: &Simulation) -> Result<()> {
-        self.scripts_written = true;
         if sim.output.data.file_type.is_on() {
             let path = self.dir.join(format!("{}.xballs", sim.name));
             let args = &sim.output.xballs_arguments;
@@ -311,24 +433,12 @@ impl OutputWriter {
         Ok(())
     }
 
-    /// `<name>.<ext>`, or `<name>.<ext>.<k>` for MULTIPLE_FILES (k = saves before this one).
-    fn numbered(&self, sim: &Simulation, f: &FileSettings, ext: &str) -> PathBuf {
-        let base = f.name.clone().unwrap_or_else(|| format!("{}.{ext}", sim.name));
-        let k = f.counter.saturating_sub(1);
-        let name = match f.file_type {
-            FileType::MultipleFiles => format!("{base}.{k}"),
-            FileType::MultipleFilesPadded => format!("{base}.{k:04}"),
-            _ => base,
-        };
-        self.dir.join(name)
-    }
-
     /// The open ONE_FILE stream `which`, opened (and, appending, cut back to the recorded
     /// length) on first use.
     fn stream(&mut self, sim: &Simulation, which: Stream) -> Result<&mut OneFile> {
         let slot = which as usize;
         if self.streams[slot].is_none() {
-            let path = self.numbered(sim, settings(sim, which), ext(which));
+            let path = numbered(&self.dir, &sim.name, settings(sim, which), ext(which));
             let recorded = match which {
                 Stream::Data => sim.output.lengths.data,
                 Stream::Ene => sim.output.lengths.ene,
@@ -340,19 +450,17 @@ impl OutputWriter {
         Ok(self.streams[slot].as_mut().expect("opened above"))
     }
 
-    fn emit(&mut self, sim: &mut Simulation, which: Stream, text: &str) -> Result<()> {
-        let settings = settings(sim, which);
-        let path = self.numbered(sim, settings, ext(which));
+    fn emit(&mut self, sim: &mut Simulation, which: Stream, path: &Path, text: &str) -> Result<()> {
         // every .ene file starts with its header: each of MULTIPLE_FILES, a new ONE_FILE
         let header = matches!(which, Stream::Ene).then(ene::header);
-        if settings.file_type == FileType::OneFile {
+        if settings(sim, which).file_type == FileType::OneFile {
             let s = self.stream(sim, which)?;
             let record = match header {
                 Some(h) if s.len == 0 => h + text,
                 _ => text.to_string(),
             };
             // one write per record: a killed run leaves whole records
-            s.file.write_all(record.as_bytes()).map_err(|e| Error::io(&path, e))?;
+            s.file.write_all(record.as_bytes()).map_err(|e| Error::io(path, e))?;
             s.len += record.len() as u64;
             let len = Some(s.len);
             let lengths = &mut sim.output.lengths;
@@ -363,11 +471,23 @@ impl OutputWriter {
             }
         } else {
             let record = header.unwrap_or_default() + text;
-            std::fs::write(&path, record).map_err(|e| Error::io(&path, e))?;
+            std::fs::write(path, record).map_err(|e| Error::io(path, e))?;
         }
-        self.written.insert(path);
+        self.written.insert(path.to_path_buf());
         Ok(())
     }
+}
+
+/// `<dir>/<name>.<ext>`, or `<name>.<ext>.<k>` for MULTIPLE_FILES (k = saves before this one).
+fn numbered(dir: &Path, sim_name: &str, f: &FileSettings, ext: &str) -> PathBuf {
+    let base = f.name.clone().unwrap_or_else(|| format!("{sim_name}.{ext}"));
+    let k = f.counter.saturating_sub(1);
+    let name = match f.file_type {
+        FileType::MultipleFiles => format!("{base}.{k}"),
+        FileType::MultipleFilesPadded => format!("{base}.{k:04}"),
+        _ => base,
+    };
+    dir.join(name)
 }
 
 /// The settings of a stream's file.
@@ -566,9 +686,11 @@ mod tests {
         let mut sim = scene();
         let mut w = OutputWriter::new(dir.path());
         steps(&mut sim, &mut w, 12); // saves at steps 0, 5, 10
+        w.sync(&mut sim).unwrap();
         let saved = restart::to_string(&sim);
         let then = read(dir.path());
         steps(&mut sim, &mut w, 10); // saves at 15 and 20, after the restart state
+        w.sync(&mut sim).unwrap();
         assert_ne!(read(dir.path()), then);
         drop(w);
 
@@ -588,6 +710,8 @@ mod tests {
         let mut w2 = OutputWriter::new(other.path()).appending(true);
         steps(&mut resumed, &mut w, 10);
         steps(&mut first, &mut w2, 10);
+        w.sync(&mut resumed).unwrap();
+        w2.sync(&mut first).unwrap();
         assert_eq!(read(dir.path()), read(other.path()));
         let ene = String::from_utf8(read(dir.path())[1].clone()).unwrap();
         assert_eq!(ene.matches("traKineticEnergy").count(), 1, "one .ene header");
@@ -611,6 +735,8 @@ mod tests {
         let mut sim = scene();
         let mut w = OutputWriter::new(dir.path());
         steps(&mut sim, &mut w, 7);
+        // the lengths of the appended files come back from the worker
+        w.sync(&mut sim).unwrap();
         let before = sim.output.clone();
         let path = w.write_restart_now(&mut sim).unwrap();
         assert_eq!(path, dir.path().join("w.restart"));
@@ -622,9 +748,9 @@ mod tests {
         assert_eq!(sim.output.data.last_saved_step, before.data.last_saved_step);
     }
 
-    /// A small scene's restart file is written on another thread: complete and equal to the
-    /// state's text once the run's end waits for it, and its failure reported at the next save
-    /// or at the end, naming the file (the old file stays).
+    /// A small scene's saves are written on another thread: the restart file complete and equal
+    /// to the state's text once the run's end waits for it, and its failure reported at the next
+    /// save or at the end, naming the file (the old file stays).
     #[test]
     fn a_background_restart_is_complete_at_the_end_and_its_error_is_reported() {
         let dir = tempfile::tempdir().unwrap();
