@@ -18,7 +18,7 @@ pub struct Axisymmetric {
 
 impl Axisymmetric {
     /// Distance and normal of a particle at x with interaction radius r.
-    #[inline]
+    #[inline(always)]
     pub fn distance(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
         let p = x - origin;
         let z = p.dot(axis);

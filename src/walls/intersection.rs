@@ -76,7 +76,7 @@ impl Polytope {
 
     /// Signed distance and normal (from the particle into the solid) of a particle at `x` (wall
     /// frame) with interaction radius r, or `None` if not in contact.
-    #[inline]
+    #[inline(always)]
     pub fn distance(&self, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
         if self.faces.is_empty() {
             return None;
