@@ -379,6 +379,13 @@ impl NeighborList {
         }
     }
 
+    /// Heap bytes held for the candidate pairs: the list, its cross-pair index and the search's
+    /// buffers (capacities).
+    pub fn pair_bytes(&self) -> usize {
+        let pairs = |v: &Vec<[u32; 2]>| v.capacity() * std::mem::size_of::<[u32; 2]>();
+        pairs(&self.pairs) + self.cross.capacity() * 4 + self.search.iter().map(|b| pairs(&b.pairs)).sum::<usize>()
+    }
+
     /// Force a rebuild at the next check (particles added, radii changed, state loaded).
     pub fn invalidate(&mut self) {
         self.valid = false;

@@ -109,6 +109,19 @@ pub struct ContactState {
     pub(crate) last_build_step: Option<u64>,
 }
 
+impl ContactState {
+    /// Heap bytes held per candidate pair, all pairs together: the neighbour list's and the
+    /// per-pair results (force, touching, springs and torques with friction), as allocated.
+    pub fn pair_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.neighbors.pair_bytes()
+            + self.pair_force.capacity() * size_of::<Vec3>()
+            + self.pair_touch.capacity()
+            + self.pair_hist.capacity() * size_of::<History>()
+            + self.pair_torque.capacity() * size_of::<[Vec3; 2]>()
+    }
+}
+
 /// When the force loop uses several threads (if rayon has more than one). Results do not depend
 /// on it: sums run in the same order either way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

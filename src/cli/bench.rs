@@ -2,7 +2,9 @@
 //! memory is its own. Scenes: `settle-N` (shared/bench/settle.md, N a cube such as 1000, 8000,
 //! 64000; `examples/settle.rhai`), `t11` (tutorial 11 with its own output files), or a script path.
 //! Prints particle-steps per second, ns per particle-step, contacts per particle, peak memory and
-//! bytes per particle, threads, and what the scene-minimal model saves: the settled state stepped
+//! bytes per particle (`B/particle`: the peak above the process's start; `w/o pairs`: less the
+//! memory held for the `pairs/p` candidate pairs of the neighbour list at the end, which grows
+//! with the contacts), threads, and what the scene-minimal model saves: the settled state stepped
 //! on with the model the scene needs and with the full one (`full/min`, [`study::model::compare`]).
 
 use crate::io::OutputWriter;
@@ -48,6 +50,9 @@ pub struct BenchResult {
     pub contacts_per_particle: f64,
     pub peak_bytes: u64,
     pub baseline_bytes: u64,
+    /// Candidate pairs of the neighbour list at the end, and the bytes held for them.
+    pub pairs: usize,
+    pub pair_bytes: u64,
     pub kinetic_energy: f64,
     pub mean_z: f64,
     /// The model the scene needs ([`crate::simulation::Model`] as `friction+rotation`).
@@ -67,7 +72,7 @@ impl BenchResult {
 
     fn line(&self) -> String {
         format!(
-            "RESULT scene={} particles={} threads={} steps={} seconds={} contacts={} peak={} baseline={} ke={} zmean={} \
+            "RESULT scene={} particles={} threads={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} zmean={} \
              model={} full_over_minimal={} identical={} difference={}",
             self.scene,
             self.particles,
@@ -77,6 +82,8 @@ impl BenchResult {
             self.contacts_per_particle,
             self.peak_bytes,
             self.baseline_bytes,
+            self.pairs,
+            self.pair_bytes,
             self.kinetic_energy,
             self.mean_z,
             self.model,
@@ -100,6 +107,8 @@ impl BenchResult {
                 "contacts" => r.contacts_per_particle = v.parse().ok()?,
                 "peak" => r.peak_bytes = v.parse().ok()?,
                 "baseline" => r.baseline_bytes = v.parse().ok()?,
+                "pairs" => r.pairs = v.parse().ok()?,
+                "pair_bytes" => r.pair_bytes = v.parse().ok()?,
                 "ke" => r.kinetic_energy = v.parse().ok()?,
                 "zmean" => r.mean_z = v.parse().ok()?,
                 "model" => r.model = v.to_string(),
@@ -177,6 +186,8 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
             contacts_per_particle: 2.0 * pairs as f64 / n,
             peak_bytes: peak,
             baseline_bytes: baseline,
+            pairs: s.contacts.neighbors.pairs.len(),
+            pair_bytes: s.contacts.pair_bytes() as u64,
             kinetic_energy: e.kinetic,
             mean_z: zmean,
             model: s.contacts.model.to_string(),
@@ -212,7 +223,7 @@ fn run_child(scene: &str, args: &BenchArgs) -> Result<BenchResult, String> {
 /// The table of results.
 pub fn table(results: &[BenchResult]) -> String {
     let mut s = format!(
-        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>9}\n",
+        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9}\n",
         "scene",
         "particles",
         "threads",
@@ -223,12 +234,15 @@ pub fn table(results: &[BenchResult]) -> String {
         "contacts/p",
         "peak MB",
         "B/particle",
+        "pairs/p",
+        "w/o pairs",
         "full/min"
     );
     for r in results {
-        let per_particle = r.peak_bytes.saturating_sub(r.baseline_bytes) as f64 / r.particles.max(1) as f64;
+        let n = r.particles.max(1) as f64;
+        let above = r.peak_bytes.saturating_sub(r.baseline_bytes);
         s.push_str(&format!(
-            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>9}\n",
+            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9}\n",
             r.scene,
             r.particles,
             r.threads,
@@ -238,7 +252,9 @@ pub fn table(results: &[BenchResult]) -> String {
             1e9 / r.particle_steps_per_second(),
             r.contacts_per_particle,
             r.peak_bytes as f64 / 1048576.0,
-            per_particle,
+            above as f64 / n,
+            r.pairs as f64 / n,
+            above.saturating_sub(r.pair_bytes) as f64 / n,
             model_cell(r)
         ));
     }
@@ -336,6 +352,8 @@ mod tests {
             contacts_per_particle: 1.18,
             peak_bytes: 12 << 20,
             baseline_bytes: 8 << 20,
+            pairs: 1500,
+            pair_bytes: 61_500,
             kinetic_energy: 2.9e-4,
             mean_z: 6.77e-3,
             model: "frictionless+periodic".into(),
@@ -344,6 +362,11 @@ mod tests {
             model_difference: 0.0,
         };
         assert_eq!(BenchResult::parse(&r.line()), Some(r.clone()));
-        assert!(table(&[r]).contains("settle-1000"));
+        // 4 MiB above the start over 1000 particles: 4194 B each, 4133 without the pairs
+        let t = table(&[r]);
+        assert!(
+            t.contains("settle-1000") && t.contains(" 4194 ") && t.contains(" 4133 ") && t.contains(" 1.50 "),
+            "{t}"
+        );
     }
 }
