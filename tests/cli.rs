@@ -218,7 +218,11 @@ fn bench_reports_speed_memory_and_the_minimal_model_gain() {
         assert_eq!(cols[3], "200", "steps: {table}");
         let speed: f64 = cols[5].parse().unwrap();
         assert!(speed > 0.0 && speed.is_finite(), "{table}");
-        let gain: f64 = cols[10].trim_end_matches('x').parse().unwrap();
+        // bytes per particle with and without the candidate pairs' memory
+        let (with, pairs, without): (f64, f64, f64) =
+            (cols[9].parse().unwrap(), cols[10].parse().unwrap(), cols[11].parse().unwrap());
+        assert!(with > 0.0 && pairs >= 0.0 && without <= with, "{table}");
+        let gain: f64 = cols[12].trim_end_matches('x').parse().unwrap();
         assert!(gain > 0.0, "{table}");
     }
     assert!(table.contains("settle-1000: frictionless+periodic"), "{table}");
