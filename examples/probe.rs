@@ -1,5 +1,5 @@
-//! Time a script's scene without outputs: `cargo run --release --example probe -- SCRIPT STEPS [NAME=VALUE...]`
-//! (`skin=K` fixes the Verlet skin at K r_max).
+//! Time a script's scene without outputs (its callbacks run): `cargo run --release --example
+//! probe -- SCRIPT STEPS [NAME=VALUE...]` (`skin=K` fixes the Verlet skin at K r_max).
 use dem::script::{Limits, ScriptHost};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -17,10 +17,10 @@ fn main() {
             }
         })
         .collect();
-    let h =
+    let mut h =
         ScriptHost::load_file(std::path::Path::new(&args[1]), std::path::Path::new("/tmp/o"), &sets, Limits::default())
             .unwrap();
-    let sim = std::cell::RefCell::new(h.simulation().borrow().clone());
+    let sim = h.simulation().clone();
     if let Some(k) = skin {
         let r = sim.borrow().particles.radius_range().1;
         sim.borrow_mut().contacts.neighbors.skin = k * r;
@@ -29,7 +29,7 @@ fn main() {
     sim.borrow_mut().prepare().unwrap();
     let t = std::time::Instant::now();
     let mut ctl = dem::run::RunControl { max_steps: Some(steps as u64), final_write: false, ..Default::default() };
-    dem::run::run(&sim, &mut dem::io::OutputWriter::disabled(), &mut dem::run::NoHooks, &mut ctl).unwrap();
+    dem::run::run(&sim, &mut dem::io::OutputWriter::disabled(), &mut h.hooks(), &mut ctl).unwrap();
     let el = t.elapsed().as_secs_f64();
     let s = sim.borrow();
     let contacts = s.contact_records().len();
