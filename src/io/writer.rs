@@ -42,6 +42,8 @@ use std::path::{Path, PathBuf};
 pub struct OutputWriter {
     dir: PathBuf,
     enabled: bool,
+    /// Scenes up to this many particles are written by the worker.
+    background_max: usize,
     scripts_written: bool,
     /// The open files and what was written: here, or on the worker's thread while it runs.
     files: Option<Files>,
@@ -126,7 +128,21 @@ impl OutputWriter {
             last_restart: None,
             notes: Vec::new(),
         };
-        OutputWriter { dir, enabled: true, scripts_written: false, files: Some(files), worker: None }
+        OutputWriter {
+            dir,
+            enabled: true,
+            background_max: BACKGROUND_MAX_PARTICLES,
+            scripts_written: false,
+            files: Some(files),
+            worker: None,
+        }
+    }
+
+    /// Write the saves of scenes up to `particles` particles on the worker thread (default
+    /// [`BACKGROUND_MAX_PARTICLES`]; 0: always in the step). The files are the same either way.
+    pub fn background_up_to(mut self, particles: usize) -> Self {
+        self.background_max = particles;
+        self
     }
 
     /// Append to existing files instead of replacing them (continuing a restarted run); each
@@ -228,7 +244,7 @@ impl OutputWriter {
         sim.sync_velocities();
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
         let save = self.plan(sim, force);
-        if sim.particles.len() > BACKGROUND_MAX_PARTICLES {
+        if sim.particles.len() > self.background_max {
             self.sync(sim)?;
             return self.files_mut().write(&save, sim);
         }
@@ -715,6 +731,39 @@ mod tests {
         assert_eq!(read(dir.path()), read(other.path()));
         let ene = String::from_utf8(read(dir.path())[1].clone()).unwrap();
         assert_eq!(ene.matches("traKineticEnergy").count(), 1, "one .ene header");
+    }
+
+    /// The worker thread writes what the step would: every file byte for byte the same, the
+    /// same lengths recorded, the same files listed.
+    #[test]
+    fn saves_written_by_the_worker_equal_those_written_in_the_step() {
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        // restart files (each kept) at other steps than the data: they record the lengths of
+        // earlier saves
+        let staggered = || {
+            let mut s = scene();
+            s.output.restart.save_count = 3;
+            s.output.restart.file_type = FileType::MultipleFiles;
+            s.output.ene.save_count = 7;
+            s
+        };
+        let (mut here, mut there) = (staggered(), staggered());
+        let mut w_here = OutputWriter::new(a.path()).background_up_to(0);
+        let mut w_there = OutputWriter::new(b.path());
+        steps(&mut here, &mut w_here, 23);
+        steps(&mut there, &mut w_there, 23);
+        assert!(w_there.worker.is_some() && w_here.worker.is_none());
+        w_here.write_final(&mut here).unwrap();
+        w_there.write_final(&mut there).unwrap();
+        assert_eq!(here.output, there.output);
+        let names = |w: &OutputWriter, d: &Path| -> Vec<PathBuf> {
+            w.files_written().iter().map(|p| p.strip_prefix(d).unwrap().to_path_buf()).collect()
+        };
+        assert_eq!(names(&w_here, a.path()), names(&w_there, b.path()));
+        assert!(names(&w_here, a.path()).len() >= 8, "{:?}", names(&w_here, a.path()));
+        for f in names(&w_here, a.path()) {
+            assert_eq!(std::fs::read(a.path().join(&f)).unwrap(), std::fs::read(b.path().join(&f)).unwrap(), "{f:?}");
+        }
     }
 
     #[test]
