@@ -33,6 +33,10 @@ pub struct BenchArgs {
     /// Steps of the minimal-vs-full model comparison after each scene (0: skip)
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub model_steps: u64,
+    /// Runs of each scene: the table shows the median run (by speed) and the spread below it (on a
+    /// shared machine one run can be far off)
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub repeat: usize,
     /// Run one scene in this process and print its result line (used by the parent)
     #[arg(long, hide = true)]
     pub child: bool,
@@ -308,6 +312,7 @@ fn bench(args: &BenchArgs) -> i32 {
         args.scenes.clone()
     };
     let mut results = Vec::new();
+    let mut spreads = Vec::new();
     let mut failed = false;
     for scene in &scenes {
         if Path::new(scene).extension().is_some_and(|e| e == "rhai") && !PathBuf::from(scene).exists() {
@@ -316,30 +321,67 @@ fn bench(args: &BenchArgs) -> i32 {
             continue;
         }
         eprintln!("running {scene} ...");
-        match run_child(scene, args) {
-            Ok(r) => {
-                eprintln!(
-                    "  {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",
-                    r.seconds,
-                    r.particle_steps_per_second() / 1e6,
-                    r.kinetic_energy,
-                    r.mean_z
-                );
-                results.push(r);
+        let mut runs = Vec::new();
+        for _ in 0..args.repeat.max(1) {
+            match run_child(scene, args) {
+                Ok(r) => {
+                    eprintln!(
+                        "  {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",
+                        r.seconds,
+                        r.particle_steps_per_second() / 1e6,
+                        r.kinetic_energy,
+                        r.mean_z
+                    );
+                    runs.push(r);
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    failed = true;
+                    break;
+                }
             }
-            Err(e) => {
-                eprintln!("{e}");
-                failed = true;
+        }
+        if let Some((median, lo, hi)) = median_run(runs.clone()) {
+            if runs.len() > 1 {
+                spreads.push(format!(
+                    "  {scene}: {:.2}–{:.2} M particle-steps/s over {} runs",
+                    lo / 1e6,
+                    hi / 1e6,
+                    runs.len()
+                ));
             }
+            results.push(median);
         }
     }
     print!("{}", table(&results));
+    if !spreads.is_empty() {
+        println!("median of the runs above; their spread:\n{}", spreads.join("\n"));
+    }
     if failed { 1 } else { 0 }
+}
+
+/// The run of median speed (the slower of the two middle ones for an even count), and the
+/// lowest and highest speeds (particle-steps per second); `None` without runs.
+fn median_run(mut runs: Vec<BenchResult>) -> Option<(BenchResult, f64, f64)> {
+    runs.sort_by(|a, b| a.particle_steps_per_second().total_cmp(&b.particle_steps_per_second()));
+    let (lo, hi) = (runs.first()?.particle_steps_per_second(), runs.last()?.particle_steps_per_second());
+    let median = runs.swap_remove((runs.len() - 1) / 2);
+    Some((median, lo, hi))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_median_run_is_the_middle_speed() {
+        let run = |seconds: f64| BenchResult { particles: 1000, steps: 1000, seconds, ..Default::default() };
+        assert!(median_run(vec![]).is_none());
+        let (m, lo, hi) = median_run(vec![run(2.0), run(1.0), run(4.0)]).unwrap();
+        assert_eq!((m.seconds, lo, hi), (2.0, 0.25e6, 1e6));
+        let (m, _, _) = median_run(vec![run(1.0), run(2.0)]).unwrap();
+        assert_eq!(m.seconds, 2.0, "the slower of the middle two");
+    }
 
     #[test]
     fn result_lines_round_trip() {
