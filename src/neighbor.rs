@@ -271,12 +271,58 @@ impl Grid {
     /// neighbour table; valid when [`Grid::half_stencil_ok`]. A row of cells along x is one run,
     /// or two where a periodic x wraps.
     fn forward_runs(&self, table: &[Vec<[usize; 3]>; 3], c: [usize; 3], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
-        // rows (dy, dz) as offsets into the table (0: −1, 1: 0, 2: +1), and the dx they take
-        const ROWS: [(usize, usize, &[usize]); 5] =
-            [(1, 1, &[2]), (2, 1, &[0, 1, 2]), (0, 2, &[0, 1, 2]), (1, 2, &[0, 1, 2]), (2, 2, &[0, 1, 2])];
         out.clear();
-        for (oy, oz, dxs) in ROWS {
-            self.row_runs(table, c, (oy, oz), dxs, cell_start, out);
+        // the x cells of a row as inclusive runs: cx − 1..cx + 1 (clipped, or split where x
+        // wraps: periodic axes have at least 3 cells here), and cx + 1 alone
+        let [l, cx, r] = table[0][c[0]];
+        let mut row = [(0, 0); 2];
+        let m = match (l, r) {
+            (usize::MAX, usize::MAX) => {
+                row[0] = (cx, cx);
+                1
+            }
+            (usize::MAX, r) => {
+                row[0] = (cx, r);
+                1
+            }
+            (l, usize::MAX) => {
+                row[0] = (l, cx);
+                1
+            }
+            (l, r) if l > cx => {
+                row = [(cx, r), (l, l)];
+                2
+            }
+            (l, r) if r < cx => {
+                row = [(l, cx), (r, r)];
+                2
+            }
+            (l, r) => {
+                row[0] = (l, r);
+                1
+            }
+        };
+        let plus = [(r, r)];
+        // rows (dy, dz) as offsets into the table (0: −1, 1: 0, 2: +1), and the x runs they take
+        let rows: [(usize, usize, &[(usize, usize)]); 5] = [
+            (1, 1, if r == usize::MAX { &[] } else { &plus }),
+            (2, 1, &row[..m]),
+            (0, 2, &row[..m]),
+            (1, 2, &row[..m]),
+            (2, 2, &row[..m]),
+        ];
+        for (oy, oz, xs) in rows {
+            let (y, z) = (table[1][c[1]][oy], table[2][c[2]][oz]);
+            if y == usize::MAX || z == usize::MAX {
+                continue;
+            }
+            let base = (z * self.n[1] + y) * self.n[0];
+            for &(x0, x1) in xs {
+                let (s, e) = (cell_start[base + x0], cell_start[base + x1 + 1]);
+                if s < e {
+                    out.push((s, e));
+                }
+            }
         }
     }
 
@@ -294,33 +340,6 @@ impl Grid {
                 self.push_runs((z * self.n[1] + y) * self.n[0], &xs[..nx], cell_start, out);
             }
         }
-    }
-
-    /// The cells at offsets `dxs` along x in the row at table offsets (oy, oz) from cell c.
-    fn row_runs(
-        &self,
-        table: &[Vec<[usize; 3]>; 3],
-        c: [usize; 3],
-        (oy, oz): (usize, usize),
-        dxs: &[usize],
-        cell_start: &[u32],
-        out: &mut Vec<(u32, u32)>,
-    ) {
-        let (y, z) = (table[1][c[1]][oy], table[2][c[2]][oz]);
-        if y == usize::MAX || z == usize::MAX {
-            return;
-        }
-        let mut xs = [0usize; 3];
-        let mut m = 0;
-        for &o in dxs {
-            let x = table[0][c[0]][o];
-            if x != usize::MAX {
-                xs[m] = x;
-                m += 1;
-            }
-        }
-        xs[..m].sort_unstable();
-        self.push_runs((z * self.n[1] + y) * self.n[0], &xs[..m], cell_start, out);
     }
 
     /// The cells `row + x` for the increasing distinct x of `xs`, merged into runs of
