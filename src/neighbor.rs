@@ -302,19 +302,11 @@ impl Grid {
                 1
             }
         };
-        let plus = [(r, r)];
-        // rows (dy, dz) as offsets into the table (0: −1, 1: 0, 2: +1), and the x runs they take
-        let rows: [(usize, usize, &[(usize, usize)]); 5] = [
-            (1, 1, if r == usize::MAX { &[] } else { &plus }),
-            (2, 1, &row[..m]),
-            (0, 2, &row[..m]),
-            (1, 2, &row[..m]),
-            (2, 2, &row[..m]),
-        ];
-        for (oy, oz, xs) in rows {
+        // the row (dy, dz) at table offsets (oy, oz) (0: −1, 1: 0, 2: +1), cells `xs` of it
+        let mut push_row = |oy: usize, oz: usize, xs: &[(usize, usize)]| {
             let (y, z) = (table[1][c[1]][oy], table[2][c[2]][oz]);
             if y == usize::MAX || z == usize::MAX {
-                continue;
+                return;
             }
             let base = (z * self.n[1] + y) * self.n[0];
             for &(x0, x1) in xs {
@@ -323,6 +315,12 @@ impl Grid {
                     out.push((s, e));
                 }
             }
+        };
+        if r != usize::MAX {
+            push_row(1, 1, &[(r, r)]);
+        }
+        for (oy, oz) in [(2, 1), (0, 2), (1, 2), (2, 2)] {
+            push_row(oy, oz, &row[..m]);
         }
     }
 
