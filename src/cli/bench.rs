@@ -341,13 +341,13 @@ fn bench(args: &BenchArgs) -> i32 {
                 }
             }
         }
-        if let Some((median, lo, hi)) = median_run(runs.clone()) {
-            if runs.len() > 1 {
+        let count = runs.len();
+        if let Some((median, lo, hi)) = median_run(runs) {
+            if count > 1 {
                 spreads.push(format!(
-                    "  {scene}: {:.2}–{:.2} M particle-steps/s over {} runs",
+                    "  {scene}: {:.2}–{:.2} M particle-steps/s over {count} runs",
                     lo / 1e6,
-                    hi / 1e6,
-                    runs.len()
+                    hi / 1e6
                 ));
             }
             results.push(median);

@@ -391,32 +391,39 @@ impl Files {
             self.emit(sim, Stream::Ene, path, &ene::line(sim))?;
         }
         if let Some(k) = save.particles_vtu {
-            let file = format!("{}Particle_{k}.vtu", sim.name);
-            let path = self.dir.join(&file);
-            vtk::write_particles(sim, &path)?;
-            self.written.insert(path);
-            let pvd = self.dir.join(format!("{}.pvd", sim.name));
-            let recorded = sim.output.lengths.particles_pvd;
-            let len = Pvd::open(&mut self.pvd_particles, &pvd, self.append, recorded, &mut self.notes)?
-                .add(&pvd, sim.time, &file)?;
-            sim.output.lengths.particles_pvd = Some(len);
-            self.written.insert(pvd);
+            self.vtu(sim, false, k)?;
         }
         if let Some(k) = save.walls_vtu {
-            let file = format!("{}Wall_{k}.vtu", sim.name);
-            let path = self.dir.join(&file);
-            vtk::write_walls(sim, &path)?;
-            self.written.insert(path);
-            let pvd = self.dir.join(format!("{}Wall.pvd", sim.name));
-            let recorded = sim.output.lengths.walls_pvd;
-            let len = Pvd::open(&mut self.pvd_walls, &pvd, self.append, recorded, &mut self.notes)?
-                .add(&pvd, sim.time, &file)?;
-            sim.output.lengths.walls_pvd = Some(len);
-            self.written.insert(pvd);
+            self.vtu(sim, true, k)?;
         }
         if let Some(path) = &save.restart {
             self.write_restart(sim, path)?;
         }
+        Ok(())
+    }
+
+    /// The `k`th VTU file of the particles (or the walls) and its entry in their `.pvd`
+    /// collection, whose new length `sim` records.
+    fn vtu(&mut self, sim: &mut Simulation, walls: bool, k: u64) -> Result<()> {
+        let kind = if walls { "Wall" } else { "Particle" };
+        let file = format!("{}{kind}_{k}.vtu", sim.name);
+        let path = self.dir.join(&file);
+        if walls {
+            vtk::write_walls(sim, &path)?
+        } else {
+            vtk::write_particles(sim, &path)?
+        }
+        self.written.insert(path);
+        let pvd = self.dir.join(format!("{}{}.pvd", sim.name, if walls { "Wall" } else { "" }));
+        let lengths = &mut sim.output.lengths;
+        let (slot, recorded) = if walls {
+            (&mut self.pvd_walls, &mut lengths.walls_pvd)
+        } else {
+            (&mut self.pvd_particles, &mut lengths.particles_pvd)
+        };
+        let len = Pvd::open(slot, &pvd, self.append, *recorded, &mut self.notes)?.add(&pvd, sim.time, &file)?;
+        *recorded = Some(len);
+        self.written.insert(pvd);
         Ok(())
     }
 
