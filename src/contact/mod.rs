@@ -15,7 +15,7 @@ use crate::math::Vec3;
 
 /// Spring history of one contact (m): sliding ξ_t, rolling ξ_r and torsion ξ_o springs.
 /// It exists while the contact lasts and is lost when it opens.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct History {
     pub sliding: Vec3,
     pub rolling: Vec3,
@@ -31,6 +31,12 @@ impl History {
     };
 
     pub fn is_zero(&self) -> bool {
-        *self == History::default()
+        *self == History::ZERO
+    }
+}
+
+impl Default for History {
+    fn default() -> Self {
+        History::ZERO
     }
 }
