@@ -7,7 +7,7 @@
 //! skin/2 since the build (then no pair can have come into contact unseen).
 //!
 //! Each pair is stored once as (P, I) with P < I (storage indices), and the list is sorted by
-//! (P, I). The particles are cut into force blocks of [`FORCE_BLOCK`] consecutive indices, the
+//! (P, I). The particles are cut into force blocks of [`force_block`] consecutive indices, the
 //! unit of parallel work: block t owns the pairs whose P lies in it and scatters their forces to
 //! its own particles; a pair whose I lies in a later block (a cross pair) reaches I in a second
 //! pass, block by block. A particle's contact force is therefore the sum over its partners in
@@ -24,8 +24,15 @@ use rayon::prelude::*;
 /// than one a thread evens out the cost per particle).
 const SEARCH_TASKS_PER_THREAD: usize = 4;
 
-/// Particles (consecutive storage indices) per force block.
+/// Particles (consecutive storage indices) per force block of a large scene.
 pub const FORCE_BLOCK: usize = 4096;
+
+/// Particles per force block for `n` particles: [`FORCE_BLOCK`], or an eighth of the scene
+/// (rounded up, at least 1024) when that is smaller, so that a small scene has blocks enough to
+/// share between two threads by their numbers of pairs.
+pub fn force_block(n: usize) -> usize {
+    n.div_ceil(8).clamp(1024, FORCE_BLOCK)
+}
 
 #[derive(Clone, Debug, Default)]
 pub struct NeighborList {
@@ -165,6 +172,18 @@ pub fn displacement2(x: &Vec3, x0: &[f32; 3], wrapped: bool, mi: &MinImage) -> f
         mi.apply(&mut d);
     }
     d.norm_squared()
+}
+
+/// Where to cut the blocks `range` (two or more; pairs from `starts`) so that both sides hold
+/// about half the pairs, each side at least one block. Only who computes a block depends on it,
+/// never a result.
+pub(crate) fn halve(starts: &[u32], range: std::ops::Range<usize>) -> usize {
+    let (lo, hi) = (range.start + 1, range.end - 1);
+    let half = (starts[range.start] as i64 + starts[range.end] as i64) / 2;
+    let off = |k: usize| (starts[k] as i64 - half).abs();
+    // the first cut with at least half the pairs before it, or the one before if that is closer
+    let k = (lo + starts[lo..=hi].partition_point(|&s| (s as i64) < half)).min(hi);
+    if k > lo && off(k - 1) < off(k) { k - 1 } else { k }
 }
 
 /// A memory order with particles sorted by cell (cells of size `cell` over the particles'
@@ -387,12 +406,13 @@ impl NeighborList {
 
     /// Index the pairs by force blocks unless the index is current for `n` particles.
     pub fn ensure_blocks(&mut self, n: usize) {
-        let blocks = n.div_ceil(FORCE_BLOCK).max(1);
-        let current = self.block == FORCE_BLOCK
+        let block = force_block(n);
+        let blocks = n.div_ceil(block).max(1);
+        let current = self.block == block
             && self.block_pairs.len() == blocks + 1
             && self.block_pairs[blocks] as usize == self.pairs.len();
         if !current {
-            self.index_blocks(n, FORCE_BLOCK);
+            self.index_blocks(n, block);
         }
     }
 
@@ -572,7 +592,7 @@ impl NeighborList {
         for i in 0..n {
             self.pairs[self.cell_start[i] as usize..self.cell_start[i + 1] as usize].sort_unstable_by_key(|pr| pr[1]);
         }
-        self.index_blocks(n, FORCE_BLOCK);
+        self.index_blocks(n, force_block(n));
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with
@@ -696,6 +716,20 @@ mod tests {
             p.push(&ParticleData { position, radius: 0.55, ..Default::default() }, 1.0, 1.0);
         }
         p
+    }
+
+    #[test]
+    fn blocks_are_cut_where_the_pairs_halve() {
+        assert_eq!((force_block(1), force_block(8000), force_block(1 << 20)), (1024, 1024, FORCE_BLOCK));
+        // pairs per block 10, 0, 0, 30, 5, 5: half of the 50 pairs lies after block 3
+        let starts = [0, 10, 10, 10, 40, 45, 50];
+        assert_eq!(halve(&starts, 0..6), 4);
+        // each side keeps a block, however the pairs lie
+        assert_eq!(halve(&[0, 0, 100], 0..2), 1);
+        assert_eq!(halve(&[0, 100, 100, 100], 0..3), 1);
+        assert_eq!(halve(&[0, 0, 0, 100], 0..3), 2);
+        // a sub-range: blocks 3..6 hold 30, 5, 5
+        assert_eq!(halve(&starts, 3..6), 4);
     }
 
     #[test]

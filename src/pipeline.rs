@@ -632,7 +632,8 @@ struct Block<'a> {
 
 impl<'a> Block<'a> {
     /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), splitting in halves
-    /// that run in parallel (with `parallel`) or one after the other.
+    /// of about equal numbers of pairs that run in parallel (with `parallel`) or one after the
+    /// other.
     fn for_each(
         self,
         range: std::ops::Range<usize>,
@@ -645,7 +646,7 @@ impl<'a> Block<'a> {
             f(self);
             return;
         }
-        let mid = range.start + range.len() / 2;
+        let mid = crate::neighbor::halve(starts, range.clone());
         let particles = (mid * size - self.first).min(self.force.len());
         let (left, right) = self.split(particles, (starts[mid] - starts[range.start]) as usize);
         if parallel {
@@ -937,30 +938,32 @@ struct ParticleState<'a> {
 }
 
 impl<'a> ParticleState<'a> {
-    /// Split into chunks of `size` particles (the torque and orientation arrays too).
+    /// Split after `k` particles (the torque and orientation arrays too).
+    fn split_at(self, k: usize) -> (ParticleState<'a>, ParticleState<'a>) {
+        let ParticleState { pos, vel, force, ang_vel, torque, orientation, wrapped } = self;
+        let (a, b) = pos.split_at_mut(k);
+        let (va, vb) = vel.split_at_mut(k);
+        let (fa, fb) = force.split_at_mut(k);
+        let (wa, wb) = ang_vel.split_at_mut(k);
+        let (ta, tb) = torque.split_at_mut(k);
+        let (qa, qb) = orientation.split_at_mut(k);
+        let (ra, rb) = wrapped.split_at_mut(k);
+        (
+            ParticleState { pos: a, vel: va, force: fa, ang_vel: wa, torque: ta, orientation: qa, wrapped: ra },
+            ParticleState { pos: b, vel: vb, force: fb, ang_vel: wb, torque: tb, orientation: qb, wrapped: rb },
+        )
+    }
+
+    /// Split into chunks of `size` particles.
     fn chunks(self, size: usize) -> Vec<ParticleState<'a>> {
         let mut out = Vec::new();
-        let ParticleState { mut pos, mut vel, mut force, mut ang_vel, mut torque, mut orientation, mut wrapped } = self;
-        while !pos.is_empty() {
-            let k = size.min(pos.len());
-            let (a, b) = pos.split_at_mut(k);
-            let (va, vb) = vel.split_at_mut(k);
-            let (fa, fb) = force.split_at_mut(k);
-            let (wa, wb) = ang_vel.split_at_mut(k);
-            let (ta, tb) = torque.split_at_mut(k);
-            let (qa, qb) = orientation.split_at_mut(k);
-            let (ra, rb) = wrapped.split_at_mut(k);
-            out.push(ParticleState {
-                pos: a,
-                vel: va,
-                force: fa,
-                ang_vel: wa,
-                torque: ta,
-                orientation: qa,
-                wrapped: ra,
-            });
-            (pos, vel, force, ang_vel, torque, orientation, wrapped) = (b, vb, fb, wb, tb, qb, rb);
+        let mut rest = self;
+        while rest.pos.len() > size {
+            let (a, b) = rest.split_at(size);
+            out.push(a);
+            rest = b;
         }
+        out.push(rest);
         out
     }
 }
@@ -1156,14 +1159,23 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     #[inline]
     fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) {
         let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
-        let mut one = |i: usize| {
-            if !wrapped[i] {
-                ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
-            }
-        };
+        // a plain loop for each kind of candidate set: a closure per candidate was not inlined
         match candidates {
-            Some(list) => list.iter().for_each(|&i| one(i as usize)),
-            None => (0..ctx.pos.len()).for_each(one),
+            Some(list) => {
+                for &i in list {
+                    let i = i as usize;
+                    if !wrapped[i] {
+                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
+                    }
+                }
+            }
+            None => {
+                for i in 0..ctx.pos.len() {
+                    if !wrapped[i] {
+                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
+                    }
+                }
+            }
         }
     }
 }

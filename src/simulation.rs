@@ -133,9 +133,10 @@ pub struct Parallelism {
 }
 
 impl Default for Parallelism {
-    /// A parallel dispatch costs about as much as 10⁴ pair evaluations.
+    /// Measured on 2 cores (settle-N, force blocks balanced by pairs): threads lose at 4096
+    /// particles (6600 pairs) and win from 8000 (11400 pairs).
     fn default() -> Self {
-        Parallelism { min_pairs: 32_768, min_particles: 16_384 }
+        Parallelism { min_pairs: 16_384, min_particles: 6144 }
     }
 }
 

@@ -94,7 +94,7 @@ fn settle_scene() -> Simulation {
     s.contact.rolling_stiffness = 400.0;
     s.contact.rolling_friction = 0.1;
     s.contact.rolling_friction_static = 0.1;
-    settle_lattice(17, s, 7, 0.1) // 4913 particles: two force blocks
+    settle_lattice(17, s, 7, 0.1) // 4913 particles: five force blocks
 }
 
 fn run_with_threads(threads: usize, steps: usize) -> Simulation {
