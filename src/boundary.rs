@@ -138,6 +138,11 @@ impl MinImage {
         m
     }
 
+    /// Some axis is periodic.
+    pub fn any(&self) -> bool {
+        self.period.iter().any(|&p| p != 0.0)
+    }
+
     /// [`PeriodicBoundary::wrap`] for every periodic axis: x ± L when x left [lo, hi); true if
     /// x moved.
     #[inline(always)]

@@ -107,6 +107,11 @@ impl Search<'_> {
     /// The candidate pairs of the cells `cells` (flat indices, x fastest) with the cells of their
     /// stencils, each pair once, into `buf.pairs` as (min, max).
     fn run(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
+        // the distance check is compiled without the minimum image when no axis is periodic
+        if self.mi.any() { self.run_t::<true>(cells, buf) } else { self.run_t::<false>(cells, buf) }
+    }
+
+    fn run_t<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let SearchBuf { pairs, runs, candidates } = buf;
         pairs.clear();
         let (grid, p, half) = (self.grid, self.p, self.half);
@@ -136,7 +141,9 @@ impl Search<'_> {
                 let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
                 let mut check = |b: u32, xb: &Vec3, reach_b: f64| {
                     let mut d = xa - xb;
-                    self.mi.apply(&mut d);
+                    if PERIODIC {
+                        self.mi.apply(&mut d);
+                    }
                     let reach = ra + reach_b;
                     if d.norm_squared() < reach * reach {
                         pairs.push(if a < b { [a, b] } else { [b, a] });

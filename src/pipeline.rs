@@ -733,6 +733,7 @@ struct PairOut<'a> {
 }
 
 /// Read-only inputs of the pair kernel.
+#[derive(Clone, Copy)]
 struct PairCtx<'a> {
     pos: &'a [Vec3],
     vel: &'a [Vec3],
@@ -761,24 +762,40 @@ impl PairCtx<'_> {
         torque: &mut [Vec3],
         first: usize,
     ) {
+        // every per-particle array cut to one length, and the per-pair outputs to the number of
+        // pairs: one bounds check on a index then covers all the arrays it reads
+        let n = self.pos.len();
+        let ctx = PairCtx {
+            pos: &self.pos[..n],
+            vel: &self.vel[..n],
+            ang_vel: &self.ang_vel[..n],
+            radius: &self.radius[..n],
+            species: &self.species[..n],
+            mass: &self.mass[..n],
+            ..*self
+        };
+        let m = pairs.len();
+        let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
+        let (hist_out, torque_out) =
+            if FRICTION { (&mut out.hist[..m], &mut out.torque[..m]) } else { (out.hist, out.torque) };
         // the particle whose sums are in (fp, tp), or none yet
         let mut cur = usize::MAX;
         let (mut fp, mut tp) = (Vec3::zeros(), Vec3::zeros());
         for (k, pr) in pairs.iter().enumerate() {
             let (a, b) = (pr[0] as usize, pr[1] as usize);
-            let mut hist = if FRICTION { out.hist[k] } else { History::default() };
-            let Some((f, tq)) = self.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
-                out.touch[k] = false;
+            let mut hist = if FRICTION { hist_out[k] } else { History::default() };
+            let Some((f, tq)) = ctx.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
+                touch[k] = false;
                 if FRICTION {
-                    out.hist[k] = History::default();
+                    hist_out[k] = History::default();
                 }
                 continue;
             };
-            out.touch[k] = true;
-            out.force[k] = f;
+            touch[k] = true;
+            pair_force[k] = f;
             if FRICTION {
-                out.hist[k] = hist;
-                out.torque[k] = tq;
+                hist_out[k] = hist;
+                torque_out[k] = tq;
             }
             let (a, b) = (a - first, b - first);
             if a != cur {
@@ -1123,6 +1140,7 @@ fn max_nan_blind(a: f64, b: f64) -> f64 {
 }
 
 /// Read-only inputs of a particle-wall contact.
+#[derive(Clone, Copy)]
 struct WallCtx<'a> {
     table: &'a [ContactParams],
     ns: usize,
@@ -1159,6 +1177,19 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     #[inline]
     fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) {
         let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
+        // every per-particle array cut to one length: one bounds check on i covers them all
+        let n = ctx.pos.len();
+        let ctx = &WallCtx {
+            radius: &ctx.radius[..n],
+            species: &ctx.species[..n],
+            mass: &ctx.mass[..n],
+            pos: &ctx.pos[..n],
+            vel: &ctx.vel[..n],
+            ang_vel: &ctx.ang_vel[..n],
+            ..*ctx
+        };
+        let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], &mut sink.torque[..n]);
+        let sink = &mut WallSink { force, torque, out: sink.out };
         // a plain loop for each kind of candidate set: a closure per candidate was not inlined
         match candidates {
             Some(list) => {
@@ -1170,8 +1201,9 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 }
             }
             None => {
-                for i in 0..ctx.pos.len() {
-                    if !wrapped[i] {
+                // one flag a particle (checked by the caller)
+                for (i, &moved) in wrapped.iter().enumerate() {
+                    if !moved {
                         ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
                     }
                 }

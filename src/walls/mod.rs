@@ -127,15 +127,25 @@ impl Wall {
     #[inline]
     pub fn with_distance<J: WithDistance>(&self, job: J) -> J::Out {
         let o = &self.position;
+        // inlined into the job's loop (left to itself, the compiler calls them)
         match &self.shape {
-            WallShape::Infinite { normal } => job.run(|x, r| infinite::distance(normal, o, x, r)),
+            WallShape::Infinite { normal } => job.run(
+                #[inline(always)]
+                |x, r| infinite::distance(normal, o, x, r),
+            ),
             WallShape::Intersection(p) => {
                 let q = &self.orientation;
-                job.run(|x, r| p.distance(&q.rotate_back(x - o), r).map(|(d, n)| (d, q.rotate(n))))
+                job.run(
+                    #[inline(always)]
+                    |x, r| p.distance(&q.rotate_back(x - o), r).map(|(d, n)| (d, q.rotate(n))),
+                )
             }
             WallShape::Axisymmetric(a) => {
                 let axis = self.orientation.axis();
-                job.run(|x, r| a.distance(o, &axis, x, r))
+                job.run(
+                    #[inline(always)]
+                    |x, r| a.distance(o, &axis, x, r),
+                )
             }
         }
     }
