@@ -78,7 +78,6 @@ pub struct NeighborList {
     search: Vec<SearchBuf>,
     /// First cell of each search task, and the end.
     task_cells: Vec<usize>,
-    fill: Vec<u32>,
 }
 
 /// What one task of the candidate search reuses between builds: the pairs it found, its
@@ -445,7 +444,6 @@ impl NeighborList {
         self.pos_at_build = Vec::new();
         self.cell_of = Vec::new();
         self.sorted = Vec::new();
-        self.fill = Vec::new();
         self.search = Vec::new();
     }
 
@@ -534,23 +532,11 @@ impl NeighborList {
         } else {
             self.cell_of.extend(p.pos.iter().map(|x| grid.cell(x) as u32));
         }
-        self.cell_start.clear();
-        self.cell_start.resize(ncell + 1, 0);
-        for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
         self.sorted.clear();
         self.sorted.resize(n, 0);
-        self.fill.clear();
-        self.fill.extend_from_slice(&self.cell_start);
-        let fill = &mut self.fill;
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            self.sorted[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
+        let sorted = &mut self.sorted;
+        let by_cell = self.cell_of.iter().enumerate().map(|(i, &c)| (c as usize, i as u32));
+        counting_sort(&mut self.cell_start, ncell, by_cell, |slot, i| sorted[slot] = i);
 
         // every pair once, from the half stencil (the own cell and its 13 forward neighbours; all
         // neighbours when a short periodic axis makes −1 and +1 the same cell), in tasks of about
@@ -579,23 +565,10 @@ impl NeighborList {
         }
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
-        self.cell_start.clear();
-        self.cell_start.resize(n + 1, 0);
-        for pr in found.iter().flat_map(|b| &b.pairs) {
-            self.cell_start[pr[0] as usize + 1] += 1;
-        }
-        for i in 0..n {
-            self.cell_start[i + 1] += self.cell_start[i];
-        }
-        self.pairs.resize(self.cell_start[n] as usize, [0, 0]);
-        self.fill.clear();
-        self.fill.extend_from_slice(&self.cell_start);
-        let fill = &mut self.fill;
-        for pr in found.iter().flat_map(|b| &b.pairs) {
-            let slot = &mut fill[pr[0] as usize];
-            self.pairs[*slot as usize] = *pr;
-            *slot += 1;
-        }
+        self.pairs.resize(found.iter().map(|b| b.pairs.len()).sum(), [0, 0]);
+        let pairs = &mut self.pairs;
+        let by_p = found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
+        counting_sort(&mut self.cell_start, n, by_p, |slot, pr| pairs[slot] = pr);
         for i in 0..n {
             self.pairs[self.cell_start[i] as usize..self.cell_start[i + 1] as usize].sort_unstable_by_key(|pr| pr[1]);
         }
@@ -635,34 +608,47 @@ impl NeighborList {
     pub(crate) fn index_blocks(&mut self, n: usize, block: usize) {
         let blocks = n.div_ceil(block).max(1);
         self.block = block;
+        // the pairs are sorted by P: each block's own pairs are a run, found by bisection
+        let pairs = &self.pairs;
         self.block_pairs.clear();
-        self.block_pairs.resize(blocks + 1, 0);
-        self.cross_start.clear();
-        self.cross_start.resize(blocks + 1, 0);
-        for pr in &self.pairs {
+        self.block_pairs.extend((0..=blocks).map(|t| pairs.partition_point(|pr| (pr[0] as usize) < t * block) as u32));
+        let cross_pairs = pairs.iter().enumerate().filter_map(|(k, pr)| {
             let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
-            self.block_pairs[tp + 1] += 1;
-            if ti != tp {
-                self.cross_start[ti + 1] += 1;
-            }
-        }
-        for t in 0..blocks {
-            self.block_pairs[t + 1] += self.block_pairs[t];
-            self.cross_start[t + 1] += self.cross_start[t];
-        }
+            (ti != tp).then_some((ti, k as u32))
+        });
         self.cross.clear();
-        self.cross.resize(self.cross_start[blocks] as usize, 0);
-        let fill = &mut self.fill;
-        fill.clear();
-        fill.extend_from_slice(&self.cross_start[..blocks]);
-        for (k, pr) in self.pairs.iter().enumerate() {
-            let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
-            if ti != tp {
-                self.cross[fill[ti] as usize] = k as u32;
-                fill[ti] += 1;
-            }
-        }
+        self.cross.resize(cross_pairs.clone().count(), 0);
+        let cross = &mut self.cross;
+        counting_sort(&mut self.cross_start, blocks, cross_pairs, |slot, k| cross[slot] = k);
     }
+}
+
+/// A stable counting sort of `items` (bucket, item) into `buckets` buckets: `starts` becomes the
+/// bucket starts (`buckets + 1` entries, the last the total) and `place(slot, item)` puts each
+/// item at its slot. No scratch array: the starts serve as the cursors, from each bucket's end.
+fn counting_sort<T>(
+    starts: &mut Vec<u32>,
+    buckets: usize,
+    items: impl DoubleEndedIterator<Item = (usize, T)> + Clone,
+    mut place: impl FnMut(usize, T),
+) {
+    starts.clear();
+    starts.resize(buckets + 1, 0);
+    for (b, _) in items.clone() {
+        starts[b + 1] += 1;
+    }
+    for b in 0..buckets {
+        starts[b + 1] += starts[b];
+    }
+    let total = starts[buckets];
+    // the last item first, each bucket filled from its end: the items keep their order
+    for (b, item) in items.rev() {
+        starts[b + 1] -= 1;
+        place(starts[b + 1] as usize, item);
+    }
+    // starts[b + 1] is bucket b's start now
+    starts.copy_within(1..=buckets, 0);
+    starts[buckets] = total;
 }
 
 #[cfg(test)]
