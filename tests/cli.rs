@@ -230,6 +230,26 @@ fn bench_reports_speed_memory_and_the_minimal_model_gain() {
 }
 
 #[test]
+fn bench_runs_several_thread_counts_in_rounds_and_reports_the_speed_up() {
+    let out = dem()
+        .args(["bench", "settle-1000", "--steps", "100", "--model-steps", "0", "--threads", "1,2", "--repeat", "2"])
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    let (table, log) = (String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap());
+    let threads: Vec<&str> =
+        table.lines().filter(|l| l.starts_with("settle-1000")).map(|l| l.split_whitespace().nth(2).unwrap()).collect();
+    assert_eq!(threads, ["1", "2"], "one row per thread count: {table}");
+    // the rounds alternate: 1, 2, 1, 2
+    let order: Vec<&str> = log.lines().filter_map(|l| l.trim().split_once(" threads:").map(|(t, _)| t)).collect();
+    assert_eq!(order, ["1", "2", "1", "2"], "{log}");
+    let line = table.lines().find(|l| l.contains("settle-1000: 2 threads")).unwrap_or_else(|| panic!("{table}"));
+    let ratio: f64 = line.split_whitespace().nth(3).unwrap().trim_end_matches('x').parse().unwrap();
+    assert!(ratio > 0.0 && ratio.is_finite() && line.contains("over 2 rounds"), "{line}");
+}
+
+#[test]
 fn bench_rejects_a_scene_it_does_not_know() {
     dem()
         .args(["bench", "settle-999", "--steps", "10"])

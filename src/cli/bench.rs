@@ -1,4 +1,4 @@
-//! `dem bench [SCENE…] [--threads N]`: the benchmark scenes, each in its own process so its peak
+//! `dem bench [SCENE…] [--threads N[,N…]]`: the benchmark scenes, each in its own process so its peak
 //! memory is its own. Scenes: `settle-N` (shared/bench/settle.md, N a cube such as 1000, 8000,
 //! 64000; `examples/settle.rhai`), `t11` (tutorial 11 with its own output files), or a script path.
 //! Prints particle-steps per second, ns per particle-step, contacts per particle, peak memory and
@@ -24,9 +24,10 @@ pub struct BenchArgs {
     /// Scenes: settle-1000, settle-8000, settle-64000 (any cube), t11, or a script path
     /// [default: settle-1000 settle-8000 settle-64000 t11]
     pub scenes: Vec<String>,
-    /// Threads for the force loop (default: all cores)
-    #[arg(long, value_name = "N")]
-    pub threads: Option<usize>,
+    /// Threads for the force loop (default: all cores). Several (`1,2`) run one after the other
+    /// in each round, and each one's speed-up over the first is the median of the rounds' ratios
+    #[arg(long, value_name = "N[,N...]", value_delimiter = ',')]
+    pub threads: Vec<usize>,
     /// Steps per scene (default: the scene's own, 10000 for settle-N; t11 runs to its tmax)
     #[arg(long, value_name = "N")]
     pub steps: Option<u64>,
@@ -204,12 +205,13 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
     result
 }
 
-/// Run each scene in a child process (so peak memory is per scene).
-fn run_child(scene: &str, args: &BenchArgs) -> Result<BenchResult, String> {
+/// Run each scene in a child process (so peak memory is per scene), on `threads` threads (all
+/// cores if `None`).
+fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<BenchResult, String> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the dem executable: {e}"))?;
     let mut cmd = Command::new(exe);
     cmd.args(["bench", "--child", scene]);
-    if let Some(t) = args.threads {
+    if let Some(t) = threads {
         cmd.args(["--threads", &t.to_string()]);
     }
     if let Some(s) = args.steps {
@@ -286,7 +288,9 @@ fn model_cell(r: &BenchResult) -> String {
 }
 
 pub fn main(args: BenchArgs) -> i32 {
-    super::run::exit_code_in_pool(args.threads, || bench(&args))
+    // a child runs on its one thread count; the parent only waits
+    let pool = if args.child { args.threads.first().copied() } else { None };
+    super::run::exit_code_in_pool(pool, || bench(&args))
 }
 
 fn bench(args: &BenchArgs) -> i32 {
@@ -311,8 +315,11 @@ fn bench(args: &BenchArgs) -> i32 {
     } else {
         args.scenes.clone()
     };
+    let counts: Vec<Option<usize>> =
+        if args.threads.is_empty() { vec![None] } else { args.threads.iter().map(|&t| Some(t)).collect() };
     let mut results = Vec::new();
     let mut spreads = Vec::new();
+    let mut speedups = Vec::new();
     let mut failed = false;
     for scene in &scenes {
         if Path::new(scene).extension().is_some_and(|e| e == "rhai") && !PathBuf::from(scene).exists() {
@@ -321,57 +328,95 @@ fn bench(args: &BenchArgs) -> i32 {
             continue;
         }
         eprintln!("running {scene} ...");
-        let mut runs = Vec::new();
-        for _ in 0..args.repeat.max(1) {
-            match run_child(scene, args) {
-                Ok(r) => {
-                    eprintln!(
-                        "  {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",
-                        r.seconds,
-                        r.particle_steps_per_second() / 1e6,
-                        r.kinetic_energy,
-                        r.mean_z
-                    );
-                    runs.push(r);
-                }
-                Err(e) => {
-                    eprintln!("{e}");
-                    failed = true;
-                    break;
+        // runs[k]: the runs on counts[k] threads, one a round
+        let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); counts.len()];
+        'rounds: for _ in 0..args.repeat.max(1) {
+            for (k, &threads) in counts.iter().enumerate() {
+                match run_child(scene, threads, args) {
+                    Ok(r) => {
+                        eprintln!(
+                            "  {} threads: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",
+                            r.threads,
+                            r.seconds,
+                            r.particle_steps_per_second() / 1e6,
+                            r.kinetic_energy,
+                            r.mean_z
+                        );
+                        runs[k].push(r);
+                    }
+                    Err(e) => {
+                        eprintln!("{e}");
+                        failed = true;
+                        break 'rounds;
+                    }
                 }
             }
         }
-        let count = runs.len();
-        if let Some((median, lo, hi)) = median_run(runs) {
-            if count > 1 {
-                spreads.push(format!(
-                    "  {scene}: {:.2}–{:.2} M particle-steps/s over {count} runs",
-                    lo / 1e6,
-                    hi / 1e6
+        for k in 1..runs.len() {
+            let mut ratios: Vec<f64> = runs[k]
+                .iter()
+                .zip(&runs[0])
+                .map(|(r, base)| r.particle_steps_per_second() / base.particle_steps_per_second())
+                .collect();
+            if let Some((m, lo, hi)) = median(&mut ratios) {
+                let (t, t0) = (runs[k][0].threads, runs[0][0].threads);
+                speedups.push(format!(
+                    "  {scene}: {t} threads {m:.2}x {t0} ({lo:.2}–{hi:.2} over {} rounds)",
+                    ratios.len()
                 ));
             }
-            results.push(median);
+        }
+        for scene_runs in runs {
+            let count = scene_runs.len();
+            if let Some((median, lo, hi)) = median_run(scene_runs) {
+                if count > 1 {
+                    spreads.push(format!(
+                        "  {scene}, {} threads: {:.2}–{:.2} M particle-steps/s over {count} runs",
+                        median.threads,
+                        lo / 1e6,
+                        hi / 1e6
+                    ));
+                }
+                results.push(median);
+            }
         }
     }
     print!("{}", table(&results));
     if !spreads.is_empty() {
         println!("median of the runs above; their spread:\n{}", spreads.join("\n"));
     }
+    if !speedups.is_empty() {
+        println!("speed-up: the median of the ratios of runs made back to back:\n{}", speedups.join("\n"));
+    }
     if failed { 1 } else { 0 }
+}
+
+/// The median (the lower of the two middle values for an even count), lowest and highest of
+/// `v`; `None` if empty.
+fn median(v: &mut [f64]) -> Option<(f64, f64, f64)> {
+    v.sort_by(f64::total_cmp);
+    Some((v[(v.len().checked_sub(1)?) / 2], v[0], v[v.len() - 1]))
 }
 
 /// The run of median speed (the slower of the two middle ones for an even count), and the
 /// lowest and highest speeds (particle-steps per second); `None` without runs.
 fn median_run(mut runs: Vec<BenchResult>) -> Option<(BenchResult, f64, f64)> {
-    runs.sort_by(|a, b| a.particle_steps_per_second().total_cmp(&b.particle_steps_per_second()));
-    let (lo, hi) = (runs.first()?.particle_steps_per_second(), runs.last()?.particle_steps_per_second());
-    let median = runs.swap_remove((runs.len() - 1) / 2);
-    Some((median, lo, hi))
+    let mut speeds: Vec<f64> = runs.iter().map(BenchResult::particle_steps_per_second).collect();
+    let (m, lo, hi) = median(&mut speeds)?;
+    let at = runs.iter().position(|r| r.particle_steps_per_second() == m)?;
+    Some((runs.swap_remove(at), lo, hi))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_median_is_the_lower_middle_value() {
+        assert_eq!(median(&mut []), None);
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some((2.0, 1.0, 3.0)));
+        assert_eq!(median(&mut [2.0, 1.0]), Some((1.0, 1.0, 2.0)));
+    }
 
     #[test]
     fn the_median_run_is_the_middle_speed() {
