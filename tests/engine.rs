@@ -86,8 +86,14 @@ fn tangential_history_survives_crossing_the_boundary() {
     }
 }
 
-/// A few thousand particles settling on a floor in a periodic box (enough for the parallel path).
-fn settle_scene() -> Simulation {
+/// A few thousand particles settling on a floor in a periodic box (enough for the parallel path),
+/// with friction (rolling too) or without.
+fn settle_scene(friction: bool) -> Simulation {
+    if !friction {
+        let mut s = species(SpeciesKind::LinearViscoelastic, 0.0);
+        s.contact.dissipation = 3.118e-2;
+        return settle_lattice(17, s, 7, 0.1);
+    }
     let mut s = species(SpeciesKind::LinearViscoelasticFriction, 0.3);
     s.contact.stiffness = 1000.0;
     s.contact.dissipation = 3.118e-2;
@@ -97,10 +103,10 @@ fn settle_scene() -> Simulation {
     settle_lattice(17, s, 7, 0.1) // 4913 particles: five force blocks
 }
 
-fn run_with_threads(threads: usize, steps: usize) -> Simulation {
+fn run_with_threads(threads: usize, steps: usize, friction: bool) -> Simulation {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let mut sim = settle_scene();
+        let mut sim = settle_scene(friction);
         // parallel passes even for this small scene
         sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
         sim.prepare().unwrap();
@@ -117,31 +123,68 @@ fn bits(v: &[Vec3]) -> Vec<[u64; 3]> {
 
 #[test]
 fn results_are_bit_identical_at_one_and_two_threads() {
-    let a = run_with_threads(1, 6000);
-    let b = run_with_threads(2, 6000);
-    assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
-    assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos));
-    assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
-    assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
-    assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+    for friction in [true, false] {
+        let a = run_with_threads(1, 6000, friction);
+        let b = run_with_threads(2, 6000, friction);
+        assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
+        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}");
+        assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
+        assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
+        assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+    }
 }
 
 #[test]
 fn results_do_not_depend_on_the_verlet_skin() {
-    let run = |skin: f64| {
-        let mut sim = settle_scene();
-        sim.contacts.neighbors.skin = skin;
-        sim.prepare().unwrap();
-        for _ in 0..1500 {
-            sim.step();
-        }
-        sim
-    };
-    let a = run(1e-4);
-    let b = run(5e-4);
-    assert!(a.contacts.neighbors.builds != b.contacts.neighbors.builds);
-    assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos));
-    assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
+    for friction in [true, false] {
+        let run = |skin: f64| {
+            let mut sim = settle_scene(friction);
+            sim.contacts.neighbors.skin = skin;
+            sim.prepare().unwrap();
+            for _ in 0..1500 {
+                sim.step();
+            }
+            sim
+        };
+        let a = run(1e-4);
+        let b = run(5e-4);
+        assert!(a.contacts.neighbors.builds != b.contacts.neighbors.builds);
+        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}");
+        assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
+    }
+}
+
+/// Step 2 fused with the body forces of step 4 gives the numbers of the separate passes, with
+/// friction and without, on one thread and on two, rebuilds included.
+#[test]
+fn fused_steps_equal_the_separate_passes() {
+    for (friction, threads) in [(false, 1), (false, 2), (true, 1), (true, 2)] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let (fused, separate) = pool.install(|| {
+            let run = |fused: bool| {
+                let mut sim = settle_scene(friction);
+                sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
+                sim.prepare().unwrap();
+                for _ in 0..1500 {
+                    if fused {
+                        sim.step();
+                    } else {
+                        sim.integrate_before_forces();
+                        sim.compute_forces();
+                        sim.integrate_after_forces();
+                    }
+                }
+                sim
+            };
+            (run(true), run(false))
+        });
+        assert!(fused.contacts.neighbors.builds > 5, "rebuilds must happen");
+        assert!(fused.contact_records().len() > 100);
+        assert_eq!(bits(&fused.particles.pos), bits(&separate.particles.pos), "friction {friction}, {threads} threads");
+        assert_eq!(bits(&fused.particles.force), bits(&separate.particles.force));
+        let wall = |s: &Simulation| [s.walls[0].force.x.to_bits(), s.walls[0].force.z.to_bits()];
+        assert_eq!(wall(&fused), wall(&separate));
+    }
 }
 
 #[test]
