@@ -497,27 +497,17 @@ impl Simulation {
         if self.walls.is_empty() {
             return;
         }
-        let p = &mut self.particles;
-        let ctx = WallCtx {
-            table: &c.pair_table,
-            ns: c.table_species,
-            prev: &c.prev_wall_contacts,
-            dt: self.time_step,
-            radius: &p.radius,
-            species: &p.species,
-            mass: &p.mass,
-            pos: &p.pos,
-            vel: &p.vel,
-            ang_vel: &p.ang_vel,
-        };
+        let (b, force, torque) = Bodies::split(&mut self.particles);
+        let ctx =
+            WallCtx { b, table: &c.pair_table, ns: c.table_species, prev: &c.prev_wall_contacts, dt: self.time_step };
         let nb = &c.neighbors;
-        let mut sink = WallSink { force: &mut p.force, torque: &mut p.torque, out: &mut c.wall_contacts };
-        let n = ctx.pos.len();
+        let mut sink = WallSink { force, torque, out: &mut c.wall_contacts };
+        let n = ctx.b.pos.len();
         let lists_ok = nb.is_valid() && nb.wall_near.len() == self.walls.len() && nb.wrapped.len() == n;
         if !lists_ok {
             for i in 0..n {
                 for (wi, wall) in self.walls.iter().enumerate() {
-                    ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.pos[i], ctx.radius[i]));
+                    ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
                 }
             }
             return;
@@ -537,7 +527,7 @@ impl Simulation {
         for &i in &nb.wrapped_list {
             let i = i as usize;
             for (wi, wall) in self.walls.iter().enumerate() {
-                ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.pos[i], ctx.radius[i]));
+                ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
             }
         }
         let end = sink.out.len();
@@ -558,25 +548,14 @@ impl Simulation {
         let parallel = rayon::current_num_threads() > 1
             && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
         self.contacts.neighbors.ensure_blocks(n);
-        let p = &mut self.particles;
+        let (b, force, torque) = Bodies::split(&mut self.particles);
         let c = &mut self.contacts;
-        let ctx = PairCtx {
-            pos: &p.pos,
-            vel: &p.vel,
-            ang_vel: &p.ang_vel,
-            radius: &p.radius,
-            species: &p.species,
-            mass: &p.mass,
-            table: &c.pair_table,
-            ns: c.table_species,
-            mi,
-            dt: self.time_step,
-        };
+        let ctx = PairCtx { b, table: &c.pair_table, ns: c.table_species, mi, dt: self.time_step };
         let nb = &c.neighbors;
         let whole = Block {
             first: 0,
-            force: &mut p.force,
-            torque: &mut p.torque,
+            force: &mut *force,
+            torque: &mut *torque,
             pairs: &nb.pairs,
             out: PairOut {
                 force: &mut c.pair_force,
@@ -607,13 +586,13 @@ impl Simulation {
         };
         let size = nb.block;
         if parallel {
-            p.force
+            force
                 .par_chunks_mut(size)
-                .zip(p.torque.par_chunks_mut(size))
+                .zip(torque.par_chunks_mut(size))
                 .enumerate()
                 .for_each(|(t, (f, tq))| cross(t, f, tq));
         } else {
-            for (t, (f, tq)) in p.force.chunks_mut(size).zip(p.torque.chunks_mut(size)).enumerate() {
+            for (t, (f, tq)) in force.chunks_mut(size).zip(torque.chunks_mut(size)).enumerate() {
                 cross(t, f, tq);
             }
         }
@@ -716,6 +695,40 @@ fn merge_runs(list: &mut Vec<WallContact>, runs: &mut [(usize, usize)], spare: &
     std::mem::swap(list, spare);
 }
 
+/// The per-particle arrays the contact kernels read.
+#[derive(Clone, Copy)]
+struct Bodies<'a> {
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    ang_vel: &'a [Vec3],
+    radius: &'a [f64],
+    species: &'a [u32],
+    mass: &'a [f64],
+}
+
+impl<'a> Bodies<'a> {
+    /// The arrays of `p` the kernels read, and its forces and torques, which they write.
+    fn split(p: &'a mut crate::particles::Particles) -> (Self, &'a mut [Vec3], &'a mut [Vec3]) {
+        let crate::particles::Particles { pos, vel, ang_vel, radius, species, mass, force, torque, .. } = p;
+        (Bodies { pos, vel, ang_vel, radius, species, mass }, force, torque)
+    }
+
+    /// Every array cut to the length of `pos`: the compiler then checks an index against one
+    /// length for all of them, once.
+    #[inline(always)]
+    fn same_length(self) -> Self {
+        let n = self.pos.len();
+        Bodies {
+            pos: self.pos,
+            vel: &self.vel[..n],
+            ang_vel: &self.ang_vel[..n],
+            radius: &self.radius[..n],
+            species: &self.species[..n],
+            mass: &self.mass[..n],
+        }
+    }
+}
+
 /// Store a torque sum (only with friction; without, torques are not touched).
 #[inline(always)]
 fn tp_store<const FRICTION: bool>(torque: &mut [Vec3], i: usize, t: Vec3) {
@@ -735,12 +748,7 @@ struct PairOut<'a> {
 /// Read-only inputs of the pair kernel.
 #[derive(Clone, Copy)]
 struct PairCtx<'a> {
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    ang_vel: &'a [Vec3],
-    radius: &'a [f64],
-    species: &'a [u32],
-    mass: &'a [f64],
+    b: Bodies<'a>,
     table: &'a [ContactParams],
     ns: usize,
     mi: &'a MinImage,
@@ -762,18 +770,9 @@ impl PairCtx<'_> {
         torque: &mut [Vec3],
         first: usize,
     ) {
-        // every per-particle array cut to one length, and the per-pair outputs to the number of
-        // pairs: one bounds check on a index then covers all the arrays it reads
-        let n = self.pos.len();
-        let ctx = PairCtx {
-            pos: &self.pos[..n],
-            vel: &self.vel[..n],
-            ang_vel: &self.ang_vel[..n],
-            radius: &self.radius[..n],
-            species: &self.species[..n],
-            mass: &self.mass[..n],
-            ..*self
-        };
+        // the per-particle arrays cut to one length and the per-pair outputs to the number of
+        // pairs: one bounds check on an index then covers all the arrays it reads
+        let ctx = PairCtx { b: self.b.same_length(), ..*self };
         let m = pairs.len();
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist_out, torque_out) =
@@ -835,11 +834,11 @@ impl PairCtx<'_> {
         b: usize,
         hist: &mut History,
     ) -> Option<(Vec3, [Vec3; 2])> {
-        let mut d = self.pos[a] - self.pos[b];
+        let mut d = self.b.pos[a] - self.b.pos[b];
         if PERIODIC {
             self.mi.apply(&mut d);
         }
-        let (ra, rb) = (self.radius[a], self.radius[b]);
+        let (ra, rb) = (self.b.radius[a], self.b.radius[b]);
         let rs = ra + rb;
         let d2 = d.norm_squared();
         if d2 >= rs * rs || d2 == 0.0 {
@@ -849,22 +848,22 @@ impl PairCtx<'_> {
         // one division: n = d (1/|d|)
         let n = d * (1.0 / dist);
         let overlap = rs - dist;
-        let law = &self.table[self.species[a] as usize * self.ns + self.species[b] as usize];
+        let law = &self.table[self.b.species[a] as usize * self.ns + self.b.species[b] as usize];
         let (kn, gn) = if law.constant_restitution {
-            let (ma, mb) = (self.mass[a], self.mass[b]);
+            let (ma, mb) = (self.b.mass[a], self.b.mass[b]);
             law.effective_normal(2.0 * ma * mb / (ma + mb))
         } else {
             (law.stiffness, law.dissipation)
         };
         if !FRICTION {
-            let vn = (self.vel[a] - self.vel[b]).dot(&n);
+            let vn = (self.b.vel[a] - self.b.vel[b]).dot(&n);
             return Some((n * normal::force(kn, gn, overlap, vn), [Vec3::zeros(); 2]));
         }
-        let xa = self.pos[a];
+        let xa = self.b.pos[a];
         let xb = xa - d; // image of b next to a
         let cp = xa - n * (ra - 0.5 * overlap);
-        let (wa, wb) = (self.ang_vel[a], self.ang_vel[b]);
-        let v_rel = self.vel[a] + wa.cross(&(cp - xa)) - self.vel[b] - wb.cross(&(cp - xb));
+        let (wa, wb) = (self.b.ang_vel[a], self.b.ang_vel[b]);
+        let v_rel = self.b.vel[a] + wa.cross(&(cp - xa)) - self.b.vel[b] - wb.cross(&(cp - xb));
         let vn = v_rel.dot(&n);
         let fnm = normal::force(kn, gn, overlap, vn);
         let kin = friction::Kinematics {
@@ -872,7 +871,7 @@ impl PairCtx<'_> {
             v_rel,
             v_n: vn,
             w_rel: wa - wb,
-            v_centres: self.vel[a] - self.vel[b],
+            v_centres: self.b.vel[a] - self.b.vel[b],
             distance: dist,
             r_eff: ra * rb / rs,
         };
@@ -1142,16 +1141,11 @@ fn max_nan_blind(a: f64, b: f64) -> f64 {
 /// Read-only inputs of a particle-wall contact.
 #[derive(Clone, Copy)]
 struct WallCtx<'a> {
+    b: Bodies<'a>,
     table: &'a [ContactParams],
     ns: usize,
     prev: &'a [WallContact],
     dt: f64,
-    radius: &'a [f64],
-    species: &'a [u32],
-    mass: &'a [f64],
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    ang_vel: &'a [Vec3],
 }
 
 /// Where the wall pass puts what it finds: the particles' forces and torques, and the contacts.
@@ -1177,17 +1171,9 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     #[inline]
     fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) {
         let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
-        // every per-particle array cut to one length: one bounds check on i covers them all
-        let n = ctx.pos.len();
-        let ctx = &WallCtx {
-            radius: &ctx.radius[..n],
-            species: &ctx.species[..n],
-            mass: &ctx.mass[..n],
-            pos: &ctx.pos[..n],
-            vel: &ctx.vel[..n],
-            ang_vel: &ctx.ang_vel[..n],
-            ..*ctx
-        };
+        // the per-particle arrays cut to one length: one bounds check on i covers them all
+        let ctx = &WallCtx { b: ctx.b.same_length(), ..*ctx };
+        let n = ctx.b.pos.len();
         let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], &mut sink.torque[..n]);
         let sink = &mut WallSink { force, torque, out: sink.out };
         // a plain loop for each kind of candidate set: a closure per candidate was not inlined
@@ -1196,7 +1182,7 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 for &i in list {
                     let i = i as usize;
                     if !wrapped[i] {
-                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
+                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1204,7 +1190,7 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 // one flag a particle (checked by the caller)
                 for (i, &moved) in wrapped.iter().enumerate() {
                     if !moved {
-                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.pos[i], ctx.radius[i]));
+                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1225,7 +1211,7 @@ impl WallCtx<'_> {
         found: Option<(f64, Vec3)>,
     ) {
         let Some(found) = found else { return };
-        let w = if FRICTION { self.ang_vel[i] } else { Vec3::zeros() };
+        let w = if FRICTION { self.b.ang_vel[i] } else { Vec3::zeros() };
         // filled in place: a record built aside and moved in is copied through the stack
         sink.out.push(WallContact::EMPTY);
         let wc = sink.out.last_mut().expect("pushed above");
@@ -1249,13 +1235,13 @@ impl WallCtx<'_> {
         (dist, nw): (f64, Vec3),
         w: Vec3,
     ) {
-        let (x, v) = (self.pos[i], self.vel[i]);
-        let r = self.radius[i];
+        let (x, v) = (self.b.pos[i], self.b.vel[i]);
+        let r = self.b.radius[i];
         let n = -nw;
         let overlap = r - dist;
-        let law = &self.table[self.species[i] as usize * self.ns + wall.species];
+        let law = &self.table[self.b.species[i] as usize * self.ns + wall.species];
         let (kn, gn) = if law.constant_restitution {
-            law.effective_normal(2.0 * self.mass[i])
+            law.effective_normal(2.0 * self.b.mass[i])
         } else {
             (law.stiffness, law.dissipation)
         };
