@@ -576,13 +576,14 @@ impl NeighborList {
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with
-    /// `moving(w)`, else those with `near(i, w)` (particle i may reach wall w within the skin).
+    /// `moving(w)`, else those `fill(w, parallel, list)` puts into the empty `list`, in increasing
+    /// order (the particles that may reach wall w within the skin; `parallel` as the last build).
     pub fn build_wall_lists(
         &mut self,
         n: usize,
         walls: usize,
         moving: impl Fn(usize) -> bool,
-        near: impl Fn(usize, usize) -> bool + Sync,
+        fill: impl Fn(usize, bool, &mut Vec<u32>),
     ) {
         self.wrapped.clear();
         self.wrapped.resize(n, false);
@@ -594,11 +595,8 @@ impl NeighborList {
             self.wall_all.push(all);
             let list = &mut self.wall_near[w];
             list.clear();
-            if !all && self.parallel {
-                // in increasing order, as rayon's extend keeps it
-                list.par_extend((0..n as u32).into_par_iter().filter(|&i| near(i as usize, w)));
-            } else if !all {
-                list.extend((0..n as u32).filter(|&i| near(i as usize, w)));
+            if !all {
+                fill(w, self.parallel, list);
             }
         }
     }
@@ -612,11 +610,17 @@ impl NeighborList {
         let pairs = &self.pairs;
         self.block_pairs.clear();
         self.block_pairs.extend((0..=blocks).map(|t| pairs.partition_point(|pr| (pr[0] as usize) < t * block) as u32));
+        self.cross.clear();
+        if blocks == 1 {
+            // one block: every pair is its own
+            self.cross_start.clear();
+            self.cross_start.extend([0, 0]);
+            return;
+        }
         let cross_pairs = pairs.iter().enumerate().filter_map(|(k, pr)| {
             let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
             (ti != tp).then_some((ti, k as u32))
         });
-        self.cross.clear();
         self.cross.resize(cross_pairs.clone().count(), 0);
         let cross = &mut self.cross;
         counting_sort(&mut self.cross_start, blocks, cross_pairs, |slot, k| cross[slot] = k);
@@ -762,9 +766,12 @@ mod tests {
             let mut nl = NeighborList::new(0.1);
             two.install(|| nl.build(&p, &b, &mi, parallel));
             let want = brute_force(&p, &mi, 1.2);
-            // wall candidates: in increasing order, serial or parallel
+            // wall candidates: what `fill` gives (see also `Wall::near_particles`)
             let near = |i: usize, w: usize| p.pos[i][w] < 2.0;
-            two.install(|| nl.build_wall_lists(p.len(), 2, |_| false, near));
+            let fill = |w: usize, _: bool, list: &mut Vec<u32>| {
+                list.extend((0..p.len() as u32).filter(|&i| near(i as usize, w)))
+            };
+            two.install(|| nl.build_wall_lists(p.len(), 2, |_| false, fill));
             for w in 0..2 {
                 let expect: Vec<u32> = (0..p.len() as u32).filter(|&i| near(i as usize, w)).collect();
                 assert!(!expect.is_empty());

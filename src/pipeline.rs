@@ -401,7 +401,7 @@ impl Simulation {
             p.len(),
             walls.len(),
             |w| walls[w].is_moving(),
-            |i, w| walls[w].contact(&p.pos[i], p.radius[i] + reach).is_some(),
+            |w, parallel, list| walls[w].near_particles(&p.pos, &p.radius, reach, parallel, list),
         );
         let np = c.neighbors.pairs.len();
         c.pair_force.clear();
@@ -507,7 +507,7 @@ impl Simulation {
         if !lists_ok {
             for i in 0..n {
                 for (wi, wall) in self.walls.iter().enumerate() {
-                    ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
+                    ctx.add::<FRICTION>(&mut sink, i, On::new(wi, wall), wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
                 }
             }
             return;
@@ -527,7 +527,7 @@ impl Simulation {
         for &i in &nb.wrapped_list {
             let i = i as usize;
             for (wi, wall) in self.walls.iter().enumerate() {
-                ctx.add::<FRICTION>(&mut sink, i, wi, wall, wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
+                ctx.add::<FRICTION>(&mut sink, i, On::new(wi, wall), wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
             }
         }
         let end = sink.out.len();
@@ -1169,20 +1169,21 @@ struct WallRun<'a, 'b, const FRICTION: bool> {
 impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     type Out = ();
     #[inline]
-    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) {
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
         let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
         // the per-particle arrays cut to one length: one bounds check on i covers them all
         let ctx = &WallCtx { b: ctx.b.same_length(), ..*ctx };
         let n = ctx.b.pos.len();
         let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], &mut sink.torque[..n]);
         let sink = &mut WallSink { force, torque, out: sink.out };
+        let to = On::new(wi, wall);
         // a plain loop for each kind of candidate set: a closure per candidate was not inlined
         match candidates {
             Some(list) => {
                 for &i in list {
                     let i = i as usize;
                     if !wrapped[i] {
-                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.b.pos[i], ctx.b.radius[i]));
+                        ctx.add::<FRICTION>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1190,7 +1191,7 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 // one flag a particle (checked by the caller)
                 for (i, &moved) in wrapped.iter().enumerate() {
                     if !moved {
-                        ctx.add::<FRICTION>(sink, i, wi, wall, distance(&ctx.b.pos[i], ctx.b.radius[i]));
+                        ctx.add::<FRICTION>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1198,31 +1199,38 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     }
 }
 
+/// The wall of a contact: its index, the wall, and whether it moves.
+#[derive(Clone, Copy)]
+struct On<'a> {
+    wi: usize,
+    wall: &'a Wall,
+    moving: bool,
+}
+
+impl<'a> On<'a> {
+    fn new(wi: usize, wall: &'a Wall) -> Self {
+        On { wi, wall, moving: wall.is_moving() }
+    }
+}
+
 impl WallCtx<'_> {
-    /// Record the contact of particle i with wall wi, if `found` (distance, normal into the
+    /// Record the contact of particle i with wall `to`, if `found` (distance, normal into the
     /// wall), and add its force and torque to the particle.
     #[inline(always)]
-    fn add<const FRICTION: bool>(
-        &self,
-        sink: &mut WallSink,
-        i: usize,
-        wi: usize,
-        wall: &Wall,
-        found: Option<(f64, Vec3)>,
-    ) {
+    fn add<const FRICTION: bool>(&self, sink: &mut WallSink, i: usize, to: On, found: Option<(f64, Vec3)>) {
         let Some(found) = found else { return };
         let w = if FRICTION { self.b.ang_vel[i] } else { Vec3::zeros() };
         // filled in place: a record built aside and moved in is copied through the stack
         sink.out.push(WallContact::EMPTY);
         let wc = sink.out.last_mut().expect("pushed above");
-        self.contact::<FRICTION>(wc, i, wi, wall, found, w);
+        self.contact::<FRICTION>(wc, i, to, found, w);
         sink.force[i] += wc.force;
         if FRICTION {
             sink.torque[i] += wc.torque;
         }
     }
 
-    /// The contact of particle i (angular velocity w) with wall wi at distance `dist` along the
+    /// The contact of particle i (angular velocity w) with wall `to` at distance `dist` along the
     /// normal `nw` into the wall. Without friction ω × (c − x) is normal to n and cannot change
     /// f_n, so w is not used.
     #[inline(always)]
@@ -1230,8 +1238,7 @@ impl WallCtx<'_> {
         &self,
         wc: &mut WallContact,
         i: usize,
-        wi: usize,
-        wall: &Wall,
+        On { wi, wall, moving }: On,
         (dist, nw): (f64, Vec3),
         w: Vec3,
     ) {
@@ -1246,7 +1253,9 @@ impl WallCtx<'_> {
             (law.stiffness, law.dissipation)
         };
         let cp = x - n * (r - 0.5 * overlap);
-        let v_rel = if FRICTION { v + w.cross(&(cp - x)) } else { v } - wall.velocity_at(&cp);
+        let v = if FRICTION { v + w.cross(&(cp - x)) } else { v };
+        // a wall at rest has no material velocity to subtract
+        let v_rel = if moving { v - wall.velocity_at(&cp) } else { v };
         let vn = v_rel.dot(&n);
         let fnm = normal::force(kn, gn, overlap, vn);
         wc.particle = i as u32;

@@ -78,6 +78,15 @@ impl Polytope {
     /// frame) with interaction radius r, or `None` if not in contact.
     #[inline(always)]
     pub fn distance(&self, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
+        let [face] = &self.faces[..] else { return self.distance_of_many(x, r) };
+        // one face: a plane (the generic search below ends in this face contact too)
+        let d = face.distance(x);
+        (d < r).then_some((d, face.normal))
+    }
+
+    /// [`Polytope::distance`] of a solid with no face or with several.
+    #[inline(always)]
+    fn distance_of_many(&self, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
         if self.faces.is_empty() {
             return None;
         }

@@ -18,11 +18,12 @@ pub mod intersection;
 use crate::math::{Quat, Vec3};
 pub use axisymmetric::Axisymmetric;
 pub use intersection::Polytope;
+use rayon::prelude::*;
 
 /// Work that needs a wall's distance function d(x, r) → (d, n) (see [`Wall::with_distance`]).
 pub trait WithDistance {
     type Out;
-    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) -> Self::Out;
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) -> Self::Out;
 }
 
 /// The geometry of a wall.
@@ -115,11 +116,39 @@ impl Wall {
         struct At<'a>(&'a Vec3, f64);
         impl WithDistance for At<'_> {
             type Out = Option<(f64, Vec3)>;
-            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)>) -> Self::Out {
+            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) -> Self::Out {
                 distance(self.0, self.1)
             }
         }
         self.with_distance(At(x, r))
+    }
+
+    /// Append to `out`, in increasing order, the particles (positions `pos`, radii `radius`)
+    /// this wall reaches within `reach`: d < r + reach. On rayon's threads with `parallel`.
+    pub fn near_particles(&self, pos: &[Vec3], radius: &[f64], reach: f64, parallel: bool, out: &mut Vec<u32>) {
+        struct Near<'a> {
+            pos: &'a [Vec3],
+            radius: &'a [f64],
+            reach: f64,
+            parallel: bool,
+            out: &'a mut Vec<u32>,
+        }
+        impl WithDistance for Near<'_> {
+            type Out = ();
+            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
+                let Near { pos, radius, reach, parallel, out } = self;
+                let radius = &radius[..pos.len()];
+                let near = |i: &u32| distance(&pos[*i as usize], radius[*i as usize] + reach).is_some();
+                let all = 0..pos.len() as u32;
+                if parallel {
+                    // rayon's extend keeps the order
+                    out.par_extend(all.into_par_iter().filter(near));
+                } else {
+                    out.extend(all.filter(near));
+                }
+            }
+        }
+        self.with_distance(Near { pos, radius, reach, parallel, out })
     }
 
     /// Run `job` with this wall's distance function (as in [`Wall::contact`]) compiled for its
@@ -179,6 +208,39 @@ impl Wall {
         self.orientation = q.normalized();
         if let WallShape::Infinite { normal } = &mut self.shape {
             *normal = self.orientation.axis();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn near_particles_are_those_in_reach_in_order_serial_or_parallel() {
+        // a floor at z = 0 (normal −z) and a cylinder of radius 1 about the z axis, against
+        // particles of radius 0.1 spread over [−1.5, 1.5]² × [−0.5, 2.5]
+        let floor = Wall::infinite(Vec3::new(0.0, 0.0, -1.0), Vec3::zeros()).unwrap();
+        let mut profile = Polytope::default();
+        profile.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0)).unwrap();
+        let cylinder = Wall::axisymmetric(Axisymmetric { profile, displayed_segments: vec![] });
+        let mut state = 7u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 3.0 - 0.5
+        };
+        let pos: Vec<Vec3> = (0..5000).map(|_| Vec3::new(uniform() - 1.0, uniform() - 1.0, uniform())).collect();
+        let radius = vec![0.1; pos.len()];
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        for wall in [&floor, &cylinder] {
+            let expect: Vec<u32> =
+                (0..pos.len() as u32).filter(|&i| wall.contact(&pos[i as usize], 0.1 + 0.05).is_some()).collect();
+            assert!(expect.len() > 100 && expect.len() < pos.len() - 100);
+            for parallel in [false, true] {
+                let mut got = vec![];
+                two.install(|| wall.near_particles(&pos, &radius, 0.05, parallel, &mut got));
+                assert_eq!(got, expect, "{} parallel={parallel}", wall.type_name());
+            }
         }
     }
 }
