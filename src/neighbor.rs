@@ -771,7 +771,10 @@ mod tests {
             let fill = |w: usize, _: bool, list: &mut Vec<u32>| {
                 list.extend((0..p.len() as u32).filter(|&i| near(i as usize, w)))
             };
-            two.install(|| nl.build_wall_lists(p.len(), 2, |_| false, fill));
+            // a third wall moves: every particle is its candidate, and no list is filled for it
+            two.install(|| nl.build_wall_lists(p.len(), 3, |w| w == 2, fill));
+            assert_eq!(nl.wall_all, [false, false, true]);
+            assert!(nl.wall_near[2].is_empty());
             for w in 0..2 {
                 let expect: Vec<u32> = (0..p.len() as u32).filter(|&i| near(i as usize, w)).collect();
                 assert!(!expect.is_empty());

@@ -520,7 +520,8 @@ impl Simulation {
             let start = sink.out.len();
             let candidates = if nb.wall_all[wi] { None } else { Some(&nb.wall_near[wi][..]) };
             let wrapped = &nb.wrapped;
-            wall.with_distance(WallRun::<FRICTION> { ctx: &ctx, sink: &mut sink, wi, wall, candidates, wrapped });
+            let to = On::new(wi, wall);
+            wall.with_distance(WallRun::<FRICTION> { ctx: &ctx, sink: &mut sink, to, candidates, wrapped });
             runs.push((start, sink.out.len()));
         }
         let start = sink.out.len();
@@ -1160,8 +1161,7 @@ struct WallSink<'a> {
 struct WallRun<'a, 'b, const FRICTION: bool> {
     ctx: &'a WallCtx<'a>,
     sink: &'a mut WallSink<'b>,
-    wi: usize,
-    wall: &'a Wall,
+    to: On<'a>,
     candidates: Option<&'a [u32]>,
     wrapped: &'a [bool],
 }
@@ -1170,13 +1170,12 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
     type Out = ();
     #[inline]
     fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
-        let WallRun { ctx, sink, wi, wall, candidates, wrapped } = self;
+        let WallRun { ctx, sink, to, candidates, wrapped } = self;
         // the per-particle arrays cut to one length: one bounds check on i covers them all
         let ctx = &WallCtx { b: ctx.b.same_length(), ..*ctx };
         let n = ctx.b.pos.len();
         let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], &mut sink.torque[..n]);
         let sink = &mut WallSink { force, torque, out: sink.out };
-        let to = On::new(wi, wall);
         // a plain loop for each kind of candidate set: a closure per candidate was not inlined
         match candidates {
             Some(list) => {

@@ -224,12 +224,10 @@ mod tests {
         let mut profile = Polytope::default();
         profile.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0)).unwrap();
         let cylinder = Wall::axisymmetric(Axisymmetric { profile, displayed_segments: vec![] });
-        let mut state = 7u64;
-        let mut uniform = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 3.0 - 0.5
-        };
-        let pos: Vec<Vec3> = (0..5000).map(|_| Vec3::new(uniform() - 1.0, uniform() - 1.0, uniform())).collect();
+        let mut rng = crate::math::MercuryRng::with_seed(7);
+        let pos: Vec<Vec3> = (0..5000)
+            .map(|_| Vec3::new(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(-0.5, 2.5)))
+            .collect();
         let radius = vec![0.1; pos.len()];
         let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         for wall in [&floor, &cylinder] {
