@@ -19,7 +19,10 @@
 //! step 6 may be deferred into the next step 2 (the runner does so when no output needs the
 //! full-step velocities; the same two additions happen in the same order), and step 2 may compute
 //! the body and wall forces of step 4 in the same pass (when no `before_step` callback can move
-//! things in between). Fused or not, the numbers are the same.
+//! things in between). Fused or not, the numbers are the same. Likewise the contact records
+//! (each pair's force, the wall contacts, the walls' force sums) are kept only for evaluations
+//! something reads them after ([`Simulation::compute_forces_with`]); otherwise
+//! [`Simulation::record_contacts`] computes them again from the unchanged state when asked.
 
 use crate::boundary::MinImage;
 use crate::contact::{History, friction, normal};
@@ -38,6 +41,9 @@ pub const REORDER_MIN_PARTICLES: usize = 8192;
 /// Steps between memory reorders (at absolute step numbers, so a restarted run reorders at the
 /// same steps as an uninterrupted one).
 pub const REORDER_EVERY: u64 = 1000;
+/// Steps that record their contacts after deferred records were asked for (a second evaluation
+/// then costs at most 1/256 of the evaluations of a script that asks every step).
+pub const DEFER_BACKOFF: u64 = 256;
 
 impl Simulation {
     /// Validate and get ready to step: masses from species, model choice, periodic wrapping,
@@ -281,6 +287,8 @@ impl Simulation {
         if !self.phase.pending_kick {
             return;
         }
+        // the last evaluation's contacts, before its velocities change
+        self.record_contacts();
         let h = self.integrator.split().map_or(0.0, |(_, _, after)| after) * self.time_step;
         let rotation = self.contacts.model.rotation;
         let p = &mut self.particles;
@@ -313,6 +321,21 @@ impl Simulation {
 
     /// Step 4: all contact forces and body forces at the current positions and velocities.
     pub fn compute_forces(&mut self) {
+        self.compute_forces_with(true);
+    }
+
+    /// Step 4, recording the contacts (each pair's force and touching flag, the wall contacts)
+    /// only with `record`, with friction (the springs are state), with Gear's integrator (its
+    /// corrector moves the particles before anything could ask), or within
+    /// [`DEFER_BACKOFF`] steps after deferred records were needed; otherwise the records are
+    /// deferred: [`Simulation::record_contacts`] computes them from the state if asked before
+    /// the next drift. The forces on particles and walls are the same either way.
+    pub fn compute_forces_with(&mut self, record: bool) {
+        let defer = !record
+            && !self.contacts.model.friction
+            && self.integrator.split().is_some()
+            && self.steps >= self.contacts.defer_from_step;
+        self.contacts.records_deferred = defer;
         self.resolve_pair_table();
         let mi = MinImage::from_boundaries(&self.boundaries);
         let np = self.contacts.neighbors.pairs.len();
@@ -333,18 +356,22 @@ impl Simulation {
             self.particle_pass(None, true);
         }
         self.phase.body_done = false;
-        if friction {
-            self.wall_pass::<true>()
-        } else {
-            self.wall_pass::<false>()
+        match (friction, defer) {
+            (true, _) => self.wall_pass::<true, true>(),
+            (false, false) => self.wall_pass::<false, true>(),
+            (false, true) => self.wall_pass::<false, false>(),
         }
-        match (friction, self.contacts.model.periodic) {
-            (false, false) => self.pair_pass::<false, false>(&mi),
-            (false, true) => self.pair_pass::<false, true>(&mi),
-            (true, false) => self.pair_pass::<true, false>(&mi),
-            (true, true) => self.pair_pass::<true, true>(&mi),
+        match (friction, self.contacts.model.periodic, defer) {
+            (true, false, _) => self.pair_pass::<true, false, true>(&mi),
+            (true, true, _) => self.pair_pass::<true, true, true>(&mi),
+            (false, false, false) => self.pair_pass::<false, false, true>(&mi),
+            (false, true, false) => self.pair_pass::<false, true, true>(&mi),
+            (false, false, true) => self.pair_pass::<false, false, false>(&mi),
+            (false, true, true) => self.pair_pass::<false, true, false>(&mi),
         }
-        self.sum_wall_forces();
+        if !defer {
+            self.sum_wall_forces();
+        }
         self.forces_valid = true;
     }
 
@@ -374,6 +401,29 @@ impl Simulation {
         if cur != usize::MAX {
             (walls[cur].force, walls[cur].torque) = (f, t);
         }
+    }
+
+    /// Compute the contact records of the last evaluation if it deferred them: the wall and
+    /// pair passes run again, recording, on the same state (the forces they add go to scratch;
+    /// the particles keep theirs). Exact as long as nothing has moved since the evaluation: the
+    /// run loop calls it before a kick, a Gear correction or a script's change of the state.
+    /// Evaluations record for the next [`DEFER_BACKOFF`] steps.
+    pub fn record_contacts(&mut self) {
+        if !std::mem::take(&mut self.contacts.records_deferred) {
+            return;
+        }
+        self.contacts.defer_from_step = self.steps + DEFER_BACKOFF;
+        let mi = MinImage::from_boundaries(&self.boundaries);
+        let scratch = vec![Vec3::zeros(); self.particles.len()];
+        let forces = std::mem::replace(&mut self.particles.force, scratch);
+        self.wall_pass::<false, true>();
+        if self.contacts.model.periodic {
+            self.pair_pass::<false, true, true>(&mi);
+        } else {
+            self.pair_pass::<false, false, true>(&mi);
+        }
+        self.sum_wall_forces();
+        self.particles.force = forces;
     }
 
     fn rebuild_neighbors(&mut self, mi: &MinImage) {
@@ -487,10 +537,11 @@ impl Simulation {
 
     /// Forces of the walls, added to the body forces wall by wall: each wall's candidate
     /// particles (or every particle for a moving wall), then the particles a periodic boundary
-    /// moved since the build, against every wall. The contacts are recorded sorted by
-    /// (particle, wall), which is where friction finds their springs the next step — or, without
-    /// friction and wrapped particles, by (wall, particle), the order they were found in.
-    fn wall_pass<const FRICTION: bool>(&mut self) {
+    /// moved since the build, against every wall. With `RECORD` the contacts are recorded,
+    /// sorted by (particle, wall), which is where friction finds their springs the next step —
+    /// or, without friction and wrapped particles, by (wall, particle), the order they were
+    /// found in.
+    fn wall_pass<const FRICTION: bool, const RECORD: bool>(&mut self) {
         let c = &mut self.contacts;
         std::mem::swap(&mut c.wall_contacts, &mut c.prev_wall_contacts);
         c.wall_contacts.clear();
@@ -507,7 +558,8 @@ impl Simulation {
         if !lists_ok {
             for i in 0..n {
                 for (wi, wall) in self.walls.iter().enumerate() {
-                    ctx.add::<FRICTION>(&mut sink, i, On::new(wi, wall), wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
+                    let found = wall.contact(&ctx.b.pos[i], ctx.b.radius[i]);
+                    ctx.add::<FRICTION, RECORD>(&mut sink, i, On::new(wi, wall), found);
                 }
             }
             return;
@@ -521,14 +573,15 @@ impl Simulation {
             let candidates = if nb.wall_all[wi] { None } else { Some(&nb.wall_near[wi][..]) };
             let wrapped = &nb.wrapped;
             let to = On::new(wi, wall);
-            wall.with_distance(WallRun::<FRICTION> { ctx: &ctx, sink: &mut sink, to, candidates, wrapped });
+            wall.with_distance(WallRun::<FRICTION, RECORD> { ctx: &ctx, sink: &mut sink, to, candidates, wrapped });
             runs.push((start, sink.out.len()));
         }
         let start = sink.out.len();
         for &i in &nb.wrapped_list {
             let i = i as usize;
             for (wi, wall) in self.walls.iter().enumerate() {
-                ctx.add::<FRICTION>(&mut sink, i, On::new(wi, wall), wall.contact(&ctx.b.pos[i], ctx.b.radius[i]));
+                let found = wall.contact(&ctx.b.pos[i], ctx.b.radius[i]);
+                ctx.add::<FRICTION, RECORD>(&mut sink, i, On::new(wi, wall), found);
             }
         }
         let end = sink.out.len();
@@ -544,7 +597,7 @@ impl Simulation {
     /// [`crate::neighbor`]): each block computes its own pairs and adds them to its particles,
     /// keeping the force on I of a cross pair in the pair buffer; then each block adds the cross
     /// pairs that reach it. Blocks run in parallel when the scene is large; the sums are the same.
-    fn pair_pass<const FRICTION: bool, const PERIODIC: bool>(&mut self, mi: &MinImage) {
+    fn pair_pass<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool>(&mut self, mi: &MinImage) {
         let n = self.particles.len();
         let parallel = rayon::current_num_threads() > 1
             && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
@@ -566,7 +619,15 @@ impl Simulation {
             },
         };
         let blocks = nb.block_pairs.len() - 1;
-        let own = |b: Block| ctx.pairs::<FRICTION, PERIODIC>(b.pairs, b.out, b.force, b.torque, b.first);
+        // without cross pairs and records, no pair's result is stored
+        let store = RECORD || !nb.cross.is_empty();
+        let own = |b: Block| {
+            if store {
+                ctx.pairs::<FRICTION, PERIODIC, RECORD, true>(b.pairs, b.out, b.force, b.torque, b.first)
+            } else {
+                ctx.pairs::<FRICTION, PERIODIC, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+        };
         whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
         if nb.cross.is_empty() {
             return;
@@ -757,13 +818,14 @@ struct PairCtx<'a> {
 }
 
 impl PairCtx<'_> {
-    /// Contact forces of a run of pairs into `out`, and added in pair order to the particles
-    /// that `force` and `torque` hold from particle `first` on: F on P, −F on I where I is among
-    /// them. The pairs are sorted by P, so P's sum is carried in registers from its first pair to
-    /// its last (the same additions in the same order as through memory, without a store and a
-    /// reload per pair).
+    /// Contact forces of a run of pairs, added in pair order to the particles that `force` and
+    /// `torque` hold from particle `first` on: F on P, −F on I where I is among them. A pair's
+    /// force and touching flag go into `out` with `RECORD`, or where I is not among them (a
+    /// cross pair, possible with `CROSS`). The pairs are sorted by P, so P's sum is carried in
+    /// registers from its first pair to its last (the same additions in the same order as
+    /// through memory, without a store and a reload per pair).
     #[inline]
-    fn pairs<const FRICTION: bool, const PERIODIC: bool>(
+    fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool>(
         &self,
         pairs: &[[u32; 2]],
         out: PairOut,
@@ -784,20 +846,27 @@ impl PairCtx<'_> {
         for (k, pr) in pairs.iter().enumerate() {
             let (a, b) = (pr[0] as usize, pr[1] as usize);
             let mut hist = if FRICTION { hist_out[k] } else { History::default() };
+            // b > a ≥ first; I beyond this run's particles: a cross pair, added by I's block
+            let (a_at, b_at) = (a - first, b - first);
+            let keep = RECORD || (CROSS && b_at >= force.len());
             let Some((f, tq)) = ctx.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
-                touch[k] = false;
+                if keep {
+                    touch[k] = false;
+                }
                 if FRICTION {
                     hist_out[k] = History::default();
                 }
                 continue;
             };
-            touch[k] = true;
-            pair_force[k] = f;
+            if keep {
+                touch[k] = true;
+                pair_force[k] = f;
+            }
             if FRICTION {
                 hist_out[k] = hist;
                 torque_out[k] = tq;
             }
-            let (a, b) = (a - first, b - first);
+            let (a, b) = (a_at, b_at);
             if a != cur {
                 if cur != usize::MAX {
                     force[cur] = fp;
@@ -1158,7 +1227,7 @@ struct WallSink<'a> {
 
 /// One wall's candidates (every particle if `None`) against its distance function, skipping the
 /// particles a periodic boundary moved (they are checked against every wall afterwards).
-struct WallRun<'a, 'b, const FRICTION: bool> {
+struct WallRun<'a, 'b, const FRICTION: bool, const RECORD: bool> {
     ctx: &'a WallCtx<'a>,
     sink: &'a mut WallSink<'b>,
     to: On<'a>,
@@ -1166,7 +1235,7 @@ struct WallRun<'a, 'b, const FRICTION: bool> {
     wrapped: &'a [bool],
 }
 
-impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
+impl<const FRICTION: bool, const RECORD: bool> WithDistance for WallRun<'_, '_, FRICTION, RECORD> {
     type Out = ();
     #[inline]
     fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
@@ -1182,7 +1251,7 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 for &i in list {
                     let i = i as usize;
                     if !wrapped[i] {
-                        ctx.add::<FRICTION>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
+                        ctx.add::<FRICTION, RECORD>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1190,7 +1259,7 @@ impl<const FRICTION: bool> WithDistance for WallRun<'_, '_, FRICTION> {
                 // one flag a particle (checked by the caller)
                 for (i, &moved) in wrapped.iter().enumerate() {
                     if !moved {
-                        ctx.add::<FRICTION>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
+                        ctx.add::<FRICTION, RECORD>(sink, i, to, distance(&ctx.b.pos[i], ctx.b.radius[i]));
                     }
                 }
             }
@@ -1213,15 +1282,27 @@ impl<'a> On<'a> {
 }
 
 impl WallCtx<'_> {
-    /// Record the contact of particle i with wall `to`, if `found` (distance, normal into the
-    /// wall), and add its force and torque to the particle.
+    /// The contact of particle i with wall `to`, if `found` (distance, normal into the wall):
+    /// its force and torque added to the particle, and the contact recorded with `RECORD`.
     #[inline(always)]
-    fn add<const FRICTION: bool>(&self, sink: &mut WallSink, i: usize, to: On, found: Option<(f64, Vec3)>) {
+    fn add<const FRICTION: bool, const RECORD: bool>(
+        &self,
+        sink: &mut WallSink,
+        i: usize,
+        to: On,
+        found: Option<(f64, Vec3)>,
+    ) {
         let Some(found) = found else { return };
         let w = if FRICTION { self.b.ang_vel[i] } else { Vec3::zeros() };
-        // filled in place: a record built aside and moved in is copied through the stack
-        sink.out.push(WallContact::EMPTY);
-        let wc = sink.out.last_mut().expect("pushed above");
+        let mut unrecorded;
+        let wc = if RECORD {
+            // filled in place: a record built aside and moved in is copied through the stack
+            sink.out.push(WallContact::EMPTY);
+            sink.out.last_mut().expect("pushed above")
+        } else {
+            unrecorded = WallContact::EMPTY;
+            &mut unrecorded
+        };
         self.contact::<FRICTION>(wc, i, to, found, w);
         sink.force[i] += wc.force;
         if FRICTION {

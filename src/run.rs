@@ -163,7 +163,7 @@ impl BlowUpCheck {
     }
 
     /// Check the state after a step; an error with the diagnostic if it blew up.
-    pub fn check(&mut self, sim: &Simulation) -> Result<()> {
+    pub fn check(&mut self, sim: &mut Simulation) -> Result<()> {
         if sim.external_changes != self.epoch {
             self.reset(sim);
             return Ok(());
@@ -177,19 +177,19 @@ impl BlowUpCheck {
         });
         if !speeds.sum2.is_finite() {
             let i = p.vel.iter().position(|v| !v.norm_squared().is_finite()).unwrap_or(0);
-            return Err(Error::Run(advisor::blow_up_report(sim, BlowUp::NotFinite, i)));
+            return Err(report(sim, BlowUp::NotFinite, i));
         }
         if speeds.max2 > self.speed_limit2 {
             let fastest =
                 (0..p.len()).max_by(|&a, &b| p.vel[a].norm_squared().total_cmp(&p.vel[b].norm_squared())).unwrap_or(0);
             let what = BlowUp::Runaway { speed: speeds.max2.sqrt(), limit: self.speed_limit2.sqrt() };
-            return Err(Error::Run(advisor::blow_up_report(sim, what, fastest)));
+            return Err(report(sim, what, fastest));
         }
         if !sim.steps.is_multiple_of(Self::ENERGY_EVERY) {
             return Ok(());
         }
         if let Some(i) = p.pos.iter().position(|x| !crate::math::is_finite(x)) {
-            return Err(Error::Run(advisor::blow_up_report(sim, BlowUp::NotFinite, i)));
+            return Err(report(sim, BlowUp::NotFinite, i));
         }
         if self.closed {
             let e = sim.energies().total();
@@ -203,11 +203,17 @@ impl BlowUpCheck {
                     .unwrap_or(0);
                 let what =
                     BlowUp::EnergyGrowth { from: self.e_ref, to: e, allowed: self.allowed, since_step: self.ref_step };
-                return Err(Error::Run(advisor::blow_up_report(sim, what, slot)));
+                return Err(report(sim, what, slot));
             }
         }
         Ok(())
     }
+}
+
+/// The diagnostic of a blow-up, with the contacts of the last evaluation.
+fn report(sim: &mut Simulation, what: BlowUp, slot: usize) -> Error {
+    sim.record_contacts();
+    Error::Run(advisor::blow_up_report(sim, what, slot))
 }
 
 /// What a run did.
@@ -272,7 +278,15 @@ pub fn run(
             if before {
                 hooks.before_step(sim)?;
             }
-            sim.borrow_mut().compute_forces();
+            {
+                // the contacts are recorded when an output or the energy check reads them after
+                // this step, or a before_step callback might after the next drift; otherwise
+                // only if the after_step callback asks (or changes the state)
+                let mut s = sim.borrow_mut();
+                let next = s.steps + 1;
+                let record = before || writer.is_due(&s, next) || watch.as_ref().is_some_and(|w| w.energy_due(next));
+                s.compute_forces_with(record);
+            }
             if after {
                 hooks.after_step(sim)?;
             }
@@ -285,12 +299,13 @@ pub fn run(
             }
             summary.steps += 1;
             if let Some(w) = watch.as_mut() {
-                w.check(&sim.borrow())?;
+                w.check(&mut sim.borrow_mut())?;
             }
             if let Some(stop) = &ctl.stop
                 && stop.load(Ordering::Relaxed)
             {
                 let mut s = sim.borrow_mut();
+                s.record_contacts();
                 s.sync_velocities();
                 summary.stopped = true;
                 if ctl.restart_on_stop {
@@ -312,6 +327,7 @@ pub fn run(
     // whatever happened, leave full-step velocities behind and the outputs complete
     let synced = match sim.try_borrow_mut() {
         Ok(mut s) => {
+            s.record_contacts();
             s.sync_velocities();
             writer.sync(&mut s)
         }

@@ -107,6 +107,14 @@ pub struct ContactState {
     pub skin_auto: bool,
     /// Step of the last neighbour build of this run (None before the first).
     pub(crate) last_build_step: Option<u64>,
+    /// The last evaluation did not record its contacts (`pair_force`, `pair_touch` of its own
+    /// pairs, `wall_contacts`, and the walls' force and torque): [`Simulation::record_contacts`]
+    /// computes them from the state, which is still the evaluation's until the run loop's next
+    /// drift.
+    pub(crate) records_deferred: bool,
+    /// No evaluation defers its records before this step (set when deferred records were
+    /// needed, so a script that reads or writes after every step pays no second evaluation).
+    pub(crate) defer_from_step: u64,
 }
 
 impl ContactState {

@@ -391,3 +391,34 @@ fn candidate_wall_lists_miss_no_contact() {
     }
     assert!(found_total > 1000 && sim.contacts.neighbors.builds > 10, "the test must exercise contacts and rebuilds");
 }
+
+/// An evaluation that defers its contact records computes the same forces, and
+/// `record_contacts` then gives the contacts and wall forces of one that records: with cross
+/// pairs between force blocks (settle-17), and in one block, where no pair stores its force.
+#[test]
+fn deferred_contact_records_equal_the_recorded_ones() {
+    let single = settle_lattice(8, species(SpeciesKind::LinearViscoelastic, 0.0), 5, 0.1);
+    for (mut sim, steps) in [(settle_scene(false), 6000), (single, 20000)] {
+        sim.prepare().unwrap();
+        for _ in 0..steps {
+            sim.step();
+        }
+        let (mut a, mut b) = (sim.clone(), sim);
+        for s in [&mut a, &mut b] {
+            s.integrate_before_forces();
+        }
+        a.compute_forces_with(false);
+        b.compute_forces_with(true);
+        assert!(a.contacts.wall_contacts.is_empty(), "the evaluation must defer its records");
+        assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+        a.record_contacts();
+        assert_eq!(bits(&a.particles.force), bits(&b.particles.force), "recording must not add forces");
+        let (ra, rb) = (a.contact_records(), b.contact_records());
+        let on_floor = ra.iter().filter(|r| matches!(r.partner, dem::observables::Partner::Wall(_))).count();
+        assert!(on_floor > 10 && ra.len() > on_floor + 10, "{on_floor} of {} contacts with the floor", ra.len());
+        assert_eq!(ra, rb);
+        let wall = |s: &Simulation| bits(&[s.walls[0].force, s.walls[0].torque]);
+        assert_eq!(wall(&a), wall(&b));
+        assert!(a.walls[0].force.z < 0.0, "the particles push the floor down, got {:?}", a.walls[0].force);
+    }
+}

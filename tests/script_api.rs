@@ -172,3 +172,55 @@ fn import_finds_the_stdlib_and_files_below_the_script_only() {
         assert!(e.to_string().contains(&format!("cannot import '{bad}'")), "{e}");
     }
 }
+
+/// A callback sees the contacts of the step it follows, although the run loop does not record
+/// them when nothing asks: a particle bouncing on a floor, where the wall's force, the number
+/// of contacts and the elastic energy change every step of an impact, checked against the
+/// particle's own force and position (always current) after every third step.
+#[test]
+fn callbacks_see_the_contacts_of_their_step() {
+    let mut host = run(r#"
+        let s = LinearViscoelasticSpecies();
+        s.density = 2000.0;
+        s.stiffness = 1000.0;
+        s.dissipation = 0.002;
+        sim.add_species(s);
+        sim.gravity = vec3(0.0, 0.0, -9.81);
+        let floor = InfiniteWall();
+        floor.set(vec3(0.0, 0.0, -1.0), vec3(0.0, 0.0, 0.0));
+        sim.add_wall(floor);
+        let p = SphericalParticle();
+        p.radius = 0.01;
+        p.position = vec3(0.0, 0.0, 0.012);
+        sim.add_particle(p);
+        sim.time_step = 2e-5;
+        sim.time_max = 0.5;
+        fn after_step(sim) {
+            if sim.steps % 3 != 0 { return; }
+            let p = sim.particles[0];
+            // the floor's force is the reaction to the contact force on the particle
+            let contact = p.force - sim.gravity * p.mass;
+            let wall = sim.walls[0].force;
+            if (wall.z + contact.z).abs() > 1e-9 * (contact.z.abs() + 1e-6) {
+                throw `step ${sim.steps}: wall force ${wall.z}, contact force ${contact.z}`;
+            }
+            let overlap = p.radius - p.position.z;
+            let e = sim.energies();
+            let touching = if overlap > 0.0 { 1 } else { 0 };
+            if e.contacts != touching {
+                throw `step ${sim.steps}: ${e.contacts} contacts at overlap ${overlap}`;
+            }
+            let elastic = if overlap > 0.0 { 500.0 * overlap * overlap } else { 0.0 };
+            if (e.elastic - elastic).abs() > 1e-12 + 1e-9 * elastic {
+                throw `step ${sim.steps}: elastic energy ${e.elastic}, expected ${elastic}`;
+            }
+        }
+    "#)
+    .unwrap();
+    let sim = host.simulation().clone();
+    let mut ctl = dem::run::RunControl { final_write: false, ..Default::default() };
+    let summary = dem::run::run(&sim, &mut dem::io::OutputWriter::disabled(), &mut host.hooks(), &mut ctl).unwrap();
+    assert!(summary.steps > 20000, "{} steps", summary.steps);
+    let s = sim.borrow();
+    assert!(s.contacts.neighbors.builds > 0);
+}

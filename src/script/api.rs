@@ -623,8 +623,8 @@ fn register_wall(e: &mut Engine) {
         })
     });
     e.register_get("euler", |w: &mut WallRef| w.get(|w| w.orientation.euler()));
-    e.register_get("force", |w: &mut WallRef| w.get(|w| w.force));
-    e.register_get("torque", |w: &mut WallRef| w.get(|w| w.torque));
+    e.register_get("force", |w: &mut WallRef| w.get_recorded(|w| w.force));
+    e.register_get("torque", |w: &mut WallRef| w.get_recorded(|w| w.torque));
     e.register_get("type_name", |w: &mut WallRef| w.get(|w| w.type_name().to_string()));
     e.register_get("species", |w: &mut WallRef| w.get(|w| w.species as INT));
     e.register_set("species", |w: &mut WallRef, s: Dynamic| -> RResult<()> {
@@ -1047,7 +1047,8 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
 
     // energies
     e.register_fn("energies", |s: &mut SimRef| -> RResult<rhai::Map> {
-        s.read(|s| {
+        // a write: the contacts of a deferred evaluation are recorded first
+        s.write(|s| {
             let en = s.energies();
             let mut m = rhai::Map::new();
             m.insert("gravitational".into(), en.gravitational.into());
@@ -1057,7 +1058,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
             m.insert("total".into(), en.total().into());
             m.insert("center_of_mass".into(), Dynamic::from(en.center_of_mass));
             m.insert("contacts".into(), (en.contacts as INT).into());
-            m
+            Ok(m)
         })
     });
 

@@ -158,9 +158,14 @@ impl SimRef {
         }
     }
 
+    /// Change the simulation (or read what needs its contacts: a deferred evaluation's are
+    /// recorded first, before anything can move).
     pub fn write<R>(&self, f: impl FnOnce(&mut Simulation) -> RResult<R>) -> RResult<R> {
         match self.0.try_borrow_mut() {
-            Ok(mut s) => f(&mut s),
+            Ok(mut s) => {
+                s.record_contacts();
+                f(&mut s)
+            }
             Err(_) => err("the simulation is busy (it cannot be changed from inside this call)"),
         }
     }
@@ -282,6 +287,15 @@ impl WallRef {
         match self {
             WallRef::Own(w) => Ok(f(&w.borrow())),
             WallRef::Live(sim, i) => sim.read(|s| s.walls.get(*i).map(f))?.map_or_else(|| no_wall(*i), Ok),
+        }
+    }
+
+    /// As [`WallRef::get`], with the contacts of the last evaluation recorded: the wall's force
+    /// and torque are sums over them.
+    pub fn get_recorded<R>(&self, f: impl FnOnce(&Wall) -> R) -> RResult<R> {
+        match self {
+            WallRef::Own(w) => Ok(f(&w.borrow())),
+            WallRef::Live(sim, i) => sim.write(|s| s.walls.get(*i).map(f).map_or_else(|| no_wall(*i), Ok)),
         }
     }
 

@@ -47,7 +47,8 @@ pub struct Wall {
     pub velocity: Vec3,
     pub angular_velocity: Vec3,
     /// Total force and torque (about the wall position) exerted by the particles in the last
-    /// force evaluation.
+    /// force evaluation: a sum over its contact records, so current once they are recorded
+    /// ([`crate::simulation::Simulation::record_contacts`]).
     pub force: Vec3,
     pub torque: Vec3,
 }
