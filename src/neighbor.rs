@@ -46,6 +46,8 @@ pub struct NeighborList {
     /// earlier block, increasing.
     pub cross_start: Vec<u32>,
     pub cross: Vec<u32>,
+    /// Scratch of the cross-pair index: (I's block, pair).
+    cross_found: Vec<(usize, u32)>,
     /// Verlet skin (m).
     pub skin: f64,
     /// Number of builds so far (diagnostics).
@@ -74,9 +76,11 @@ pub struct NeighborList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    /// The x of `sorted` (rows sorted by x) for the half stencil's windows.
+    row_x: Vec<f64>,
     /// Buffers of the candidate search, one per task.
     search: Vec<SearchBuf>,
-    /// First cell of each search task, and the end.
+    /// First row of cells (or cell, with the full stencil) of each search task, and the end.
     task_cells: Vec<usize>,
 }
 
@@ -96,71 +100,172 @@ struct Search<'a> {
     table: &'a [Vec<[usize; 3]>; 3],
     half: bool,
     skin: f64,
+    r_max: f64,
     cell_start: &'a [u32],
+    /// The particles by cell; with the half stencil each row of cells (along x) sorted by x.
     sorted: &'a [u32],
+    /// With the half stencil, the x of `sorted` (wrapped into the interval of a periodic x).
+    row_x: &'a [f64],
     p: &'a Particles,
     mi: &'a MinImage,
 }
 
 impl Search<'_> {
-    /// The candidate pairs of the cells `cells` (flat indices, x fastest) with the cells of their
-    /// stencils, each pair once, into `buf.pairs` as (min, max).
-    fn run(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
+    /// The candidate pairs of the rows of cells `units` (the half stencil) or of the cells
+    /// `units` (the full one; flat indices, x fastest) with their stencils, each pair once, into
+    /// `buf.pairs` as (min, max).
+    fn run(&self, units: std::ops::Range<usize>, buf: &mut SearchBuf) {
         // the distance check is compiled without the minimum image when no axis is periodic
-        if self.mi.any() { self.run_t::<true>(cells, buf) } else { self.run_t::<false>(cells, buf) }
+        match (self.half, self.mi.any()) {
+            (true, false) => self.run_rows::<false>(units, buf),
+            (true, true) => self.run_rows::<true>(units, buf),
+            (false, false) => self.run_cells::<false>(units, buf),
+            (false, true) => self.run_cells::<true>(units, buf),
+        }
     }
 
-    fn run_t<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
+    /// The half stencil on rows of cells sorted by x: a particle meets the particles after it
+    /// in its own row and those of the four forward rows (dy, dz) = (+1, 0), (−1, +1), (0, +1),
+    /// (+1, +1) that lie within its reach r + r_max + skin along x, a window that slides along
+    /// each row as the particle's x grows (and on a periodic x also meets those the boundary
+    /// brings within it from the other end of the row).
+    fn run_rows<const PERIODIC: bool>(&self, rows: std::ops::Range<usize>, buf: &mut SearchBuf) {
+        let pairs = &mut buf.pairs;
+        pairs.clear();
+        let (g, sorted, xs) = (self.grid, self.sorted, &self.row_x[..self.sorted.len()]);
+        // one length for both: one bounds check on an index covers them
+        let (pos, radius) = (&self.p.pos[..], &self.p.radius[..self.p.pos.len()]);
+        let [nx, ny, _] = g.n;
+        // a periodic x is the interval [lo, lo + len); its rows have at least 3 cells, so the
+        // windows (at most a cell wide on each side) never meet their own images
+        let (lo, len, wraps) = (g.lo[0], g.size[0] * nx as f64, PERIODIC && g.periodic[0]);
+        let widen = 1.0 + 1e-9;
+        let w_max = (2.0 * self.r_max + self.skin) * widen;
+        let row = |y: usize, z: usize| {
+            let q = z * ny + y;
+            (self.cell_start[q * nx] as usize, self.cell_start[(q + 1) * nx] as usize)
+        };
+        for r in rows {
+            let (y, z) = (r % ny, r / ny);
+            let (s, e) = row(y, z);
+            if s == e {
+                continue;
+            }
+            // the forward rows (each once: periodic axes have at least 3 cells here) and the
+            // start of each one's window
+            let mut fwd = [(0, 0); 4];
+            let mut m = 0;
+            for (oy, oz) in [(2, 1), (0, 2), (1, 2), (2, 2)] {
+                let (yy, zz) = (self.table[1][y][oy], self.table[2][z][oz]);
+                if yy != usize::MAX && zz != usize::MAX {
+                    let (a, b) = row(yy, zz);
+                    if a < b {
+                        fwd[m] = (a, b);
+                        m += 1;
+                    }
+                }
+            }
+            let mut from = [0; 4];
+            for t in 0..m {
+                from[t] = fwd[t].0;
+            }
+            for k in s..e {
+                let a = sorted[k];
+                let (xi, xa, ra) = (xs[k], pos[a as usize], radius[a as usize]);
+                let w = (ra + self.r_max + self.skin) * widen;
+                let mut check = |b: u32| {
+                    let b_at = b as usize;
+                    let mut d = xa - pos[b_at];
+                    if PERIODIC {
+                        self.mi.apply(&mut d);
+                    }
+                    let reach = ra + (radius[b_at] + self.skin);
+                    if d.norm_squared() < reach * reach {
+                        pairs.push(if a < b { [a, b] } else { [b, a] });
+                    }
+                };
+                // the particles of [from, to) in order, and their x
+                let span = |from: usize, to: usize| sorted[from..to].iter().zip(&xs[from..to]);
+                // the x ranges of the windows and of their periodic images are disjoint (a
+                // periodic row is at least three windows long), so no particle is met twice
+                for (&b, &x) in span(k + 1, e) {
+                    if x >= xi + w {
+                        break;
+                    }
+                    check(b);
+                }
+                if wraps && xi - w < lo {
+                    // x_b − len within the window: from the row's end
+                    for (&b, &x) in span(s, e).rev() {
+                        if x <= xi - w + len {
+                            break;
+                        }
+                        check(b);
+                    }
+                }
+                for t in 0..m {
+                    let (s1, e1) = fwd[t];
+                    while from[t] < e1 && xs[from[t]] < xi - w_max {
+                        from[t] += 1;
+                    }
+                    for (&b, &x) in span(from[t], e1) {
+                        if x >= xi + w {
+                            break;
+                        }
+                        check(b);
+                    }
+                    if wraps && xi - w < lo {
+                        for (&b, &x) in span(s1, e1).rev() {
+                            if x <= xi - w + len {
+                                break;
+                            }
+                            check(b);
+                        }
+                    }
+                    if wraps && xi + w > lo + len {
+                        // x_b + len within the window: from the row's start
+                        for (&b, &x) in span(s1, e1) {
+                            if x >= xi + w - len {
+                                break;
+                            }
+                            check(b);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The full stencil (a short periodic axis makes −1 and +1 the same cell): every neighbour
+    /// cell of each cell, gathered once per cell, each pair kept from the side of its lower index.
+    fn run_cells<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let SearchBuf { pairs, runs, candidates } = buf;
         pairs.clear();
-        let (grid, p, half) = (self.grid, self.p, self.half);
+        let (grid, p) = (self.grid, self.p);
         for c in cells {
             let (s0, e0) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
             if s0 == e0 {
                 continue;
             }
             let (cx, cy, cz) = (c % grid.n[0], (c / grid.n[0]) % grid.n[1], c / (grid.n[0] * grid.n[1]));
-            // the stencil as runs of the cell-sorted particles: cells next to each other along x
-            // are next to each other there; with the half stencil the own cell is paired with
-            // itself below, the runs are its forward neighbours
-            if half {
-                grid.forward_runs(self.table, [cx, cy, cz], self.cell_start, runs);
-            } else {
-                grid.full_runs([cx, cy, cz], self.cell_start, runs);
-            }
-            // the candidates of this cell's stencil, gathered once
+            grid.full_runs([cx, cy, cz], self.cell_start, runs);
             candidates.clear();
             for &(s1, e1) in runs.iter() {
                 for &b in &self.sorted[s1 as usize..e1 as usize] {
                     candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.skin));
                 }
             }
-            let own = &self.sorted[s0..e0];
-            for (k, &a) in own.iter().enumerate() {
+            for &a in &self.sorted[s0..e0] {
                 let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
-                let mut check = |b: u32, xb: &Vec3, reach_b: f64| {
-                    let mut d = xa - xb;
-                    if PERIODIC {
-                        self.mi.apply(&mut d);
-                    }
-                    let reach = ra + reach_b;
-                    if d.norm_squared() < reach * reach {
-                        pairs.push(if a < b { [a, b] } else { [b, a] });
-                    }
-                };
-                if half {
-                    // within the own cell, each pair once
-                    for &b in &own[k + 1..] {
-                        check(b, &p.pos[b as usize], p.radius[b as usize] + self.skin);
-                    }
-                    for (b, xb, reach_b) in candidates.iter() {
-                        check(*b, xb, *reach_b);
-                    }
-                } else {
-                    // the full stencil sees each pair from both sides: keep one
-                    for (b, xb, reach_b) in candidates.iter() {
-                        if *b > a {
-                            check(*b, xb, *reach_b);
+                for (b, xb, reach_b) in candidates.iter() {
+                    if *b > a {
+                        let mut d = xa - xb;
+                        if PERIODIC {
+                            self.mi.apply(&mut d);
+                        }
+                        let reach = ra + reach_b;
+                        if d.norm_squared() < reach * reach {
+                            pairs.push([a, *b]);
                         }
                     }
                 }
@@ -291,64 +396,6 @@ impl Grid {
         })
     }
 
-    /// The 13 forward neighbours of cell c (dz > 0, or dz = 0 and dy > 0, or dz = dy = 0 and
-    /// dx > 0) as runs [start, end) of the cell-sorted particles (`cell_start`), from the
-    /// neighbour table; valid when [`Grid::half_stencil_ok`]. A row of cells along x is one run,
-    /// or two where a periodic x wraps.
-    fn forward_runs(&self, table: &[Vec<[usize; 3]>; 3], c: [usize; 3], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
-        out.clear();
-        // the x cells of a row as inclusive runs: cx − 1..cx + 1 (clipped, or split where x
-        // wraps: periodic axes have at least 3 cells here), and cx + 1 alone
-        let [l, cx, r] = table[0][c[0]];
-        let mut row = [(0, 0); 2];
-        let m = match (l, r) {
-            (usize::MAX, usize::MAX) => {
-                row[0] = (cx, cx);
-                1
-            }
-            (usize::MAX, r) => {
-                row[0] = (cx, r);
-                1
-            }
-            (l, usize::MAX) => {
-                row[0] = (l, cx);
-                1
-            }
-            (l, r) if l > cx => {
-                row = [(cx, r), (l, l)];
-                2
-            }
-            (l, r) if r < cx => {
-                row = [(l, cx), (r, r)];
-                2
-            }
-            (l, r) => {
-                row[0] = (l, r);
-                1
-            }
-        };
-        // the row (dy, dz) at table offsets (oy, oz) (0: −1, 1: 0, 2: +1), cells `xs` of it
-        let mut push_row = |oy: usize, oz: usize, xs: &[(usize, usize)]| {
-            let (y, z) = (table[1][c[1]][oy], table[2][c[2]][oz]);
-            if y == usize::MAX || z == usize::MAX {
-                return;
-            }
-            let base = (z * self.n[1] + y) * self.n[0];
-            for &(x0, x1) in xs {
-                let (s, e) = (cell_start[base + x0], cell_start[base + x1 + 1]);
-                if s < e {
-                    out.push((s, e));
-                }
-            }
-        };
-        if r != usize::MAX {
-            push_row(1, 1, &[(r, r)]);
-        }
-        for (oy, oz) in [(2, 1), (0, 2), (1, 2), (2, 2)] {
-            push_row(oy, oz, &row[..m]);
-        }
-    }
-
     /// All neighbours of cell c and itself (each cell once, also where a short periodic axis
     /// makes −1 and +1 the same cell), as runs of the cell-sorted particles.
     fn full_runs(&self, c: [usize; 3], cell_start: &[u32], out: &mut Vec<(u32, u32)>) {
@@ -422,11 +469,14 @@ impl NeighborList {
         }
     }
 
-    /// Heap bytes held for the candidate pairs: the list, its cross-pair index and the search's
-    /// buffers (capacities).
+    /// Heap bytes held for the candidate pairs: the list, its cross-pair index (and its
+    /// scratch) and the search's buffers (capacities).
     pub fn pair_bytes(&self) -> usize {
         let pairs = |v: &Vec<[u32; 2]>| v.capacity() * std::mem::size_of::<[u32; 2]>();
-        pairs(&self.pairs) + self.cross.capacity() * 4 + self.search.iter().map(|b| pairs(&b.pairs)).sum::<usize>()
+        pairs(&self.pairs)
+            + self.cross.capacity() * 4
+            + self.cross_found.capacity() * std::mem::size_of::<(usize, u32)>()
+            + self.search.iter().map(|b| pairs(&b.pairs)).sum::<usize>()
     }
 
     /// Force a rebuild at the next check (particles added, radii changed, state loaded).
@@ -441,9 +491,11 @@ impl NeighborList {
         self.invalidate();
         self.pairs = Vec::new();
         self.cross = Vec::new();
+        self.cross_found = Vec::new();
         self.pos_at_build = Vec::new();
         self.cell_of = Vec::new();
         self.sorted = Vec::new();
+        self.row_x = Vec::new();
         self.search = Vec::new();
     }
 
@@ -538,30 +590,41 @@ impl NeighborList {
         let by_cell = self.cell_of.iter().enumerate().map(|(i, &c)| (c as usize, i as u32));
         counting_sort(&mut self.cell_start, ncell, by_cell, |slot, i| sorted[slot] = i);
 
-        // every pair once, from the half stencil (the own cell and its 13 forward neighbours; all
-        // neighbours when a short periodic axis makes −1 and +1 the same cell), in tasks of about
-        // equal numbers of particles over runs of cells ...
+        // every pair once, from the half stencil on rows of cells sorted by x (all neighbours
+        // when a short periodic axis makes −1 and +1 the same cell), in tasks of about equal
+        // numbers of particles over runs of rows (or of cells) ...
+        let half = grid.half_stencil_ok();
+        let row_cells = if half { grid.n[0] } else { 1 };
+        let units = ncell / row_cells;
+        let tasks = if parallel { SEARCH_TASKS_PER_THREAD * rayon::current_num_threads() } else { 1 };
+        let starts = &self.cell_start;
+        self.task_cells.clear();
+        // the first row (or cell) from which the task's share of the particles starts
+        let first = |k: usize| starts.partition_point(|&s| (s as usize) < k * n / tasks).div_ceil(row_cells);
+        self.task_cells.extend((0..tasks).map(first));
+        self.task_cells.push(units);
+        let bounds = &self.task_cells;
+        if half {
+            sort_rows(&mut self.sorted, &mut self.row_x, starts, bounds, row_cells, &grid, p, parallel);
+        }
         let table = grid.neighbour_table();
         let search = Search {
             grid: &grid,
             table: &table,
-            half: grid.half_stencil_ok(),
+            half,
             skin: self.skin,
-            cell_start: &self.cell_start,
+            r_max,
+            cell_start: starts,
             sorted: &self.sorted,
+            row_x: &self.row_x,
             p,
             mi,
         };
-        let tasks = if parallel { SEARCH_TASKS_PER_THREAD * rayon::current_num_threads() } else { 1 };
         self.search.resize_with(tasks, SearchBuf::default);
-        self.task_cells.clear();
-        self.task_cells.extend((0..tasks).map(|k| self.cell_start.partition_point(|&s| (s as usize) < k * n / tasks)));
-        self.task_cells.push(ncell);
-        let bounds = &self.task_cells;
         if parallel {
             self.search.par_iter_mut().enumerate().for_each(|(k, buf)| search.run(bounds[k]..bounds[k + 1], buf));
         } else {
-            search.run(0..ncell, &mut self.search[0]);
+            search.run(0..units, &mut self.search[0]);
         }
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
@@ -617,14 +680,73 @@ impl NeighborList {
             self.cross_start.extend([0, 0]);
             return;
         }
-        let cross_pairs = pairs.iter().enumerate().filter_map(|(k, pr)| {
-            let (tp, ti) = (pr[0] as usize / block, pr[1] as usize / block);
-            (ti != tp).then_some((ti, k as u32))
-        });
-        self.cross.resize(cross_pairs.clone().count(), 0);
+        // the cross pairs (I past the end of P's block), found block by block without a
+        // division per pair, then sorted by I's block
+        let mut found = std::mem::take(&mut self.cross_found);
+        found.clear();
+        for t in 0..blocks {
+            let end = (t + 1) * block;
+            let own = self.block_pairs[t] as usize..self.block_pairs[t + 1] as usize;
+            found
+                .extend(own.filter(|&k| pairs[k][1] as usize >= end).map(|k| (pairs[k][1] as usize / block, k as u32)));
+        }
+        self.cross.resize(found.len(), 0);
         let cross = &mut self.cross;
-        counting_sort(&mut self.cross_start, blocks, cross_pairs, |slot, k| cross[slot] = k);
+        counting_sort(&mut self.cross_start, blocks, found.iter().copied(), |slot, k| cross[slot] = k);
+        self.cross_found = found;
     }
+}
+
+/// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
+/// `cell_start[row × row_cells]`) by x, ties by index, and put the sorted x (on a periodic x
+/// wrapped into its interval) into `row_x`; in parallel over the tasks of rows `bounds`.
+#[allow(clippy::too_many_arguments)]
+fn sort_rows(
+    sorted: &mut [u32],
+    row_x: &mut Vec<f64>,
+    cell_start: &[u32],
+    bounds: &[usize],
+    row_cells: usize,
+    grid: &Grid,
+    p: &Particles,
+    parallel: bool,
+) {
+    let (lo, len) = (grid.lo[0], grid.size[0] * grid.n[0] as f64);
+    let key = |i: u32| {
+        let x = p.pos[i as usize].x;
+        if grid.periodic[0] { lo + (x - lo).rem_euclid(len) } else { x }
+    };
+    row_x.clear();
+    row_x.resize(sorted.len(), 0.0);
+    let row_start = |r: usize| cell_start[r * row_cells] as usize;
+    // one task's rows: its slices of `sorted` and `row_x` start at particle `first`
+    let task = |rows: std::ops::Range<usize>, first: usize, ids: &mut [u32], xs: &mut [f64]| {
+        let mut by_x: Vec<(f64, u32)> = Vec::new();
+        for r in rows {
+            let (s, e) = (row_start(r) - first, row_start(r + 1) - first);
+            by_x.clear();
+            by_x.extend(ids[s..e].iter().map(|&i| (key(i), i)));
+            by_x.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for (k, &(x, i)) in by_x.iter().enumerate() {
+                (xs[s + k], ids[s + k]) = (x, i);
+            }
+        }
+    };
+    let tasks = bounds.len() - 1;
+    if !parallel {
+        task(bounds[0]..bounds[tasks], 0, sorted, row_x);
+        return;
+    }
+    let mut parts = Vec::with_capacity(tasks);
+    let (mut ids, mut xs) = (sorted, &mut row_x[..]);
+    for t in 0..tasks {
+        let size = row_start(bounds[t + 1]) - row_start(bounds[t]);
+        let (a, rest) = ids.split_at_mut(size);
+        let (b, rest_x) = xs.split_at_mut(size);
+        parts.push((t, a, b));
+        (ids, xs) = (rest, rest_x);
+    }
+    parts.into_par_iter().for_each(|(t, a, b)| task(bounds[t]..bounds[t + 1], row_start(bounds[t]), a, b));
 }
 
 /// A stable counting sort of `items` (bucket, item) into `buckets` buckets: `starts` becomes the
@@ -713,6 +835,42 @@ mod tests {
             p.push(&ParticleData { position, radius: 0.55, ..Default::default() }, 1.0, 1.0);
         }
         p
+    }
+
+    /// Radii from 0.15 to 0.55: each pair's reach r_a + r_b + skin is its own, the search's
+    /// window along x is the largest a particle can have.
+    #[test]
+    fn polydisperse_pairs_are_those_within_their_reach() {
+        let mut p = cloud(800);
+        for (i, r) in p.radius.iter_mut().enumerate() {
+            *r = 0.15 + 0.4 * ((i * 7919) % 101) as f64 / 100.0;
+        }
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let skin = 0.05;
+        let axes = |k: usize| -> Vec<PeriodicBoundary> {
+            [Vec3::x(), Vec3::y(), Vec3::z()][..k]
+                .iter()
+                .map(|&a| PeriodicBoundary::new(a, -0.5, 6.5).unwrap())
+                .collect()
+        };
+        for (k, parallel) in [(0, false), (1, false), (3, false), (0, true), (1, true), (3, true)] {
+            let b = axes(k);
+            let mi = MinImage::from_boundaries(&b);
+            let mut nl = NeighborList::new(skin);
+            two.install(|| nl.build(&p, &b, &mi, parallel));
+            let mut want = Vec::new();
+            for a in 0..p.len() {
+                for c in a + 1..p.len() {
+                    let mut d = p.pos[a] - p.pos[c];
+                    mi.apply(&mut d);
+                    if d.norm() < p.radius[a] + p.radius[c] + skin {
+                        want.push([a as u32, c as u32]);
+                    }
+                }
+            }
+            assert!(want.len() > 500, "{} pairs", want.len());
+            assert_eq!(nl.pairs, want, "{k} periodic axes, parallel={parallel}");
+        }
     }
 
     #[test]
