@@ -549,8 +549,8 @@ impl Simulation {
             return;
         }
         let (b, force, torque) = Bodies::split(&mut self.particles);
-        let ctx =
-            WallCtx { b, table: &c.pair_table, ns: c.table_species, prev: &c.prev_wall_contacts, dt: self.time_step };
+        let laws = Laws::new(&c.pair_table, c.table_species);
+        let ctx = WallCtx { b, laws, prev: &c.prev_wall_contacts, dt: self.time_step };
         let nb = &c.neighbors;
         let mut sink = WallSink { force, torque, out: &mut c.wall_contacts };
         let n = ctx.b.pos.len();
@@ -604,7 +604,7 @@ impl Simulation {
         self.contacts.neighbors.ensure_blocks(n);
         let (b, force, torque) = Bodies::split(&mut self.particles);
         let c = &mut self.contacts;
-        let ctx = PairCtx { b, table: &c.pair_table, ns: c.table_species, mi, dt: self.time_step };
+        let ctx = PairCtx { b, laws: Laws::new(&c.pair_table, c.table_species), mi, dt: self.time_step };
         let nb = &c.neighbors;
         let whole = Block {
             first: 0,
@@ -807,12 +807,48 @@ struct PairOut<'a> {
     torque: &'a mut [[Vec3; 2]],
 }
 
+/// The contact laws of the species pairs (table row-major by species).
+#[derive(Clone, Copy)]
+struct Laws<'a> {
+    table: &'a [ContactParams],
+    ns: usize,
+    /// (k, γ) when every contact has them: one law, not of constant restitution (then nothing
+    /// is looked up per contact).
+    single: Option<(f64, f64)>,
+}
+
+impl<'a> Laws<'a> {
+    fn new(table: &'a [ContactParams], ns: usize) -> Self {
+        let single = match table {
+            [law] if !law.constant_restitution => Some((law.stiffness, law.dissipation)),
+            _ => None,
+        };
+        Laws { table, ns, single }
+    }
+
+    /// The law between species a and b.
+    #[inline(always)]
+    fn get(&self, a: u32, b: usize) -> &'a ContactParams {
+        &self.table[a as usize * self.ns + b]
+    }
+
+    /// Normal stiffness and dissipation between species a and b for a collision of harmonic
+    /// mean mass `mass()` ([`ContactParams::effective_normal`]).
+    #[inline(always)]
+    fn normal(&self, a: u32, b: usize, mass: impl FnOnce() -> f64) -> (f64, f64) {
+        if let Some(kg) = self.single {
+            return kg;
+        }
+        let law = self.get(a, b);
+        if law.constant_restitution { law.effective_normal(mass()) } else { (law.stiffness, law.dissipation) }
+    }
+}
+
 /// Read-only inputs of the pair kernel.
 #[derive(Clone, Copy)]
 struct PairCtx<'a> {
     b: Bodies<'a>,
-    table: &'a [ContactParams],
-    ns: usize,
+    laws: Laws<'a>,
     mi: &'a MinImage,
     dt: f64,
 }
@@ -918,13 +954,11 @@ impl PairCtx<'_> {
         // one division: n = d (1/|d|)
         let n = d * (1.0 / dist);
         let overlap = rs - dist;
-        let law = &self.table[self.b.species[a] as usize * self.ns + self.b.species[b] as usize];
-        let (kn, gn) = if law.constant_restitution {
+        let (sa, sb) = (self.b.species[a], self.b.species[b] as usize);
+        let (kn, gn) = self.laws.normal(sa, sb, || {
             let (ma, mb) = (self.b.mass[a], self.b.mass[b]);
-            law.effective_normal(2.0 * ma * mb / (ma + mb))
-        } else {
-            (law.stiffness, law.dissipation)
-        };
+            2.0 * ma * mb / (ma + mb)
+        });
         if !FRICTION {
             let vn = (self.b.vel[a] - self.b.vel[b]).dot(&n);
             return Some((n * normal::force(kn, gn, overlap, vn), [Vec3::zeros(); 2]));
@@ -945,7 +979,7 @@ impl PairCtx<'_> {
             distance: dist,
             r_eff: ra * rb / rs,
         };
-        let (ft, tau_c) = friction::apply(law, hist, &kin, fnm.abs(), self.dt);
+        let (ft, tau_c) = friction::apply(self.laws.get(sa, sb), hist, &kin, fnm.abs(), self.dt);
         let f = n * fnm + ft;
         Some((f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)]))
     }
@@ -1212,8 +1246,7 @@ fn max_nan_blind(a: f64, b: f64) -> f64 {
 #[derive(Clone, Copy)]
 struct WallCtx<'a> {
     b: Bodies<'a>,
-    table: &'a [ContactParams],
-    ns: usize,
+    laws: Laws<'a>,
     prev: &'a [WallContact],
     dt: f64,
 }
@@ -1326,12 +1359,7 @@ impl WallCtx<'_> {
         let r = self.b.radius[i];
         let n = -nw;
         let overlap = r - dist;
-        let law = &self.table[self.b.species[i] as usize * self.ns + wall.species];
-        let (kn, gn) = if law.constant_restitution {
-            law.effective_normal(2.0 * self.b.mass[i])
-        } else {
-            (law.stiffness, law.dissipation)
-        };
+        let (kn, gn) = self.laws.normal(self.b.species[i], wall.species, || 2.0 * self.b.mass[i]);
         let cp = x - n * (r - 0.5 * overlap);
         let v = if FRICTION { v + w.cross(&(cp - x)) } else { v };
         // a wall at rest has no material velocity to subtract
@@ -1359,6 +1387,7 @@ impl WallCtx<'_> {
                 distance: 0.0,
                 r_eff: r,
             };
+            let law = self.laws.get(self.b.species[i], wall.species);
             let (ft, tau_c) = friction::apply(law, &mut wc.history, &kin, fnm.abs(), self.dt);
             wc.force += ft;
             wc.contact_torque = tau_c;
