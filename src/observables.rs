@@ -3,6 +3,7 @@
 
 use crate::contact::{History, friction, normal};
 use crate::math::Vec3;
+use crate::particles::Particles;
 use crate::simulation::Simulation;
 
 /// Energies and centre of mass (`.ene` columns 2–8), SI units.
@@ -135,47 +136,90 @@ impl Simulation {
         out
     }
 
-    /// Energies and centre of mass of the current state (sums over non-fixed particles).
+    /// Energies and centre of mass of the current state (sums over non-fixed particles, in id
+    /// order: the same bits whatever the memory order).
     pub fn energies(&self) -> Energies {
+        self.energies_in(true)
+    }
+
+    /// [`Simulation::energies`] summed in memory order: no sorting of the contacts, the same
+    /// bits for a state in the same memory order (what the blow-up check compares).
+    pub fn energies_unordered(&self) -> Energies {
+        self.energies_in(false)
+    }
+
+    fn energies_in(&self, by_id: bool) -> Energies {
         let p = &self.particles;
-        let mut mx = Vec3::zeros();
-        let mut m_total = 0.0;
-        let mut kin = 0.0;
-        let mut rot = 0.0;
         let rotation = self.contacts.model.rotation;
-        for i in p.in_id_order() {
-            if p.is_fixed(i) {
-                continue;
-            }
-            let m = p.mass[i];
-            m_total += m;
-            mx += p.pos[i] * m;
-            kin += 0.5 * m * p.vel[i].norm_squared();
-            if rotation && p.inv_inertia[i] > 0.0 {
-                rot += 0.5 * p.ang_vel[i].norm_squared() / p.inv_inertia[i];
-            }
-        }
-        let records = self.contact_records();
-        let mut elastic = 0.0;
-        for r in &records {
-            let sp = p.species[p.index_of[r.p as usize] as usize] as usize;
-            let other = match r.partner {
-                Partner::Particle(id) => p.species[p.index_of[id as usize] as usize] as usize,
-                Partner::Wall(w) => self.walls[w as usize].species,
-            };
+        let (mx, m_total, kin, rot) =
+            if by_id { body_sums(p, rotation, p.in_id_order()) } else { body_sums(p, rotation, 0..p.len()) };
+        // the energy stored in a contact of species sp and other
+        let stored = |sp: usize, other: usize, overlap: f64, history: &History| {
             let law = self.species.contact(sp, other);
-            if r.overlap > 0.0 {
-                elastic += normal::elastic_energy(law.stiffness, r.overlap);
+            let e = if overlap > 0.0 { normal::elastic_energy(law.stiffness, overlap) } else { 0.0 };
+            e + friction::elastic_energy(&law, history)
+        };
+        let mut elastic = 0.0;
+        let contacts = if by_id {
+            let records = self.contact_records();
+            for r in &records {
+                let sp = p.species[p.index_of[r.p as usize] as usize] as usize;
+                let other = match r.partner {
+                    Partner::Particle(id) => p.species[p.index_of[id as usize] as usize] as usize,
+                    Partner::Wall(w) => self.walls[w as usize].species,
+                };
+                elastic += stored(sp, other, r.overlap, &r.history);
             }
-            elastic += friction::elastic_energy(&law, &r.history);
-        }
+            records.len()
+        } else {
+            // the geometry as `contact_records` recomputes it, without building the records
+            let c = &self.contacts;
+            let mi = crate::boundary::MinImage::from_boundaries(&self.boundaries);
+            let mut n = 0;
+            for (k, pr) in c.neighbors.pairs.iter().enumerate() {
+                let (a, b) = (pr[0] as usize, pr[1] as usize);
+                if !c.pair_touch.get(k).copied().unwrap_or(false) || a >= p.len() || b >= p.len() {
+                    continue;
+                }
+                let mut d = p.pos[a] - p.pos[b];
+                mi.apply(&mut d);
+                let overlap = p.radius[a] + p.radius[b] - d.norm();
+                let history = c.pair_hist.get(k).copied().unwrap_or_default();
+                elastic += stored(p.species[a] as usize, p.species[b] as usize, overlap, &history);
+                n += 1;
+            }
+            for wc in c.wall_contacts.iter().filter(|wc| (wc.particle as usize) < p.len()) {
+                let (sp, other) = (p.species[wc.particle as usize] as usize, self.walls[wc.wall as usize].species);
+                elastic += stored(sp, other, wc.overlap, &wc.history);
+                n += 1;
+            }
+            n
+        };
         Energies {
             gravitational: -self.gravity.dot(&mx),
             kinetic: kin,
             rotational: rot,
             elastic,
             center_of_mass: mx / m_total,
-            contacts: records.len(),
+            contacts,
         }
     }
+}
+
+/// Σ m x, Σ m, Σ ½ m v² and Σ ½ I ω² (with `rotation`) over the non-fixed particles of `order`.
+fn body_sums(p: &Particles, rotation: bool, order: impl Iterator<Item = usize>) -> (Vec3, f64, f64, f64) {
+    let (mut mx, mut m_total, mut kin, mut rot) = (Vec3::zeros(), 0.0, 0.0, 0.0);
+    for i in order {
+        if p.is_fixed(i) {
+            continue;
+        }
+        let m = p.mass[i];
+        m_total += m;
+        mx += p.pos[i] * m;
+        kin += 0.5 * m * p.vel[i].norm_squared();
+        if rotation && p.inv_inertia[i] > 0.0 {
+            rot += 0.5 * p.ang_vel[i].norm_squared() / p.inv_inertia[i];
+        }
+    }
+    (mx, m_total, kin, rot)
 }

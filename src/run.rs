@@ -147,7 +147,7 @@ impl BlowUpCheck {
             && !sim.walls.iter().any(|w| w.is_moving())
             && !sim.boundaries.iter().any(|b| g[b.axis] != 0.0);
         if self.closed {
-            let en = sim.energies();
+            let en = sim.energies_unordered();
             let m_total: f64 = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.mass[i]).sum();
             let (_, r_max) = p.radius_range();
             let s = en.kinetic + en.rotational + en.elastic + m_total * g.norm() * 2.0 * r_max;
@@ -192,7 +192,7 @@ impl BlowUpCheck {
             return Err(report(sim, BlowUp::NotFinite, i));
         }
         if self.closed {
-            let e = sim.energies().total();
+            let e = sim.energies_unordered().total();
             if e.is_nan() || e - self.e_ref > self.allowed {
                 let slot = (0..p.len())
                     .max_by(|&a, &b| {

@@ -419,6 +419,16 @@ fn deferred_contact_records_equal_the_recorded_ones() {
         assert_eq!(ra, rb);
         let wall = |s: &Simulation| bits(&[s.walls[0].force, s.walls[0].torque]);
         assert_eq!(wall(&a), wall(&b));
+        // the blow-up check's energies, summed in memory order, are the output's to rounding
+        let (by_id, unordered) = (b.energies(), b.energies_unordered());
+        assert_eq!(by_id.contacts, unordered.contacts);
+        assert_eq!(by_id.contacts, rb.len());
+        for (x, y) in
+            [(by_id.elastic, unordered.elastic), (by_id.kinetic, unordered.kinetic), (by_id.total(), unordered.total())]
+        {
+            assert!((x - y).abs() <= 1e-12 * x.abs(), "{x} vs {y}");
+        }
+        assert!(by_id.elastic > 0.0);
         assert!(a.walls[0].force.z < 0.0, "the particles push the floor down, got {:?}", a.walls[0].force);
     }
 }
