@@ -184,52 +184,26 @@ impl Search<'_> {
                         pairs.push(if a < b { [a, b] } else { [b, a] });
                     }
                 };
-                // the particles of [from, to) in order, and their x
-                let span = |from: usize, to: usize| sorted[from..to].iter().zip(&xs[from..to]);
+                let c = &mut check;
                 // the x ranges of the windows and of their periodic images are disjoint (a
-                // periodic row is at least three windows long), so no particle is met twice
-                for (&b, &x) in span(k + 1, e) {
-                    if x >= xi + w {
-                        break;
-                    }
-                    check(b);
-                }
-                if wraps && xi - w < lo {
-                    // x_b − len within the window: from the row's end
-                    for (&b, &x) in span(s, e).rev() {
-                        if x <= xi - w + len {
-                            break;
-                        }
-                        check(b);
-                    }
+                // periodic row is at least three windows long), so no particle is met twice;
+                // an image x_b ∓ len within the window lies at the other end of a row
+                let (low_end, high_end) = (wraps && xi - w < lo, wraps && xi + w > lo + len);
+                window(&sorted[k + 1..e], &xs[k + 1..e], xi + w, false, c);
+                if low_end {
+                    window(&sorted[s..e], &xs[s..e], xi - w + len, true, c);
                 }
                 for t in 0..m {
                     let (s1, e1) = fwd[t];
                     while from[t] < e1 && xs[from[t]] < xi - w_max {
                         from[t] += 1;
                     }
-                    for (&b, &x) in span(from[t], e1) {
-                        if x >= xi + w {
-                            break;
-                        }
-                        check(b);
+                    window(&sorted[from[t]..e1], &xs[from[t]..e1], xi + w, false, c);
+                    if low_end {
+                        window(&sorted[s1..e1], &xs[s1..e1], xi - w + len, true, c);
                     }
-                    if wraps && xi - w < lo {
-                        for (&b, &x) in span(s1, e1).rev() {
-                            if x <= xi - w + len {
-                                break;
-                            }
-                            check(b);
-                        }
-                    }
-                    if wraps && xi + w > lo + len {
-                        // x_b + len within the window: from the row's start
-                        for (&b, &x) in span(s1, e1) {
-                            if x >= xi + w - len {
-                                break;
-                            }
-                            check(b);
-                        }
+                    if high_end {
+                        window(&sorted[s1..e1], &xs[s1..e1], xi + w - len, false, c);
                     }
                 }
             }
@@ -270,6 +244,28 @@ impl Search<'_> {
                     }
                 }
             }
+        }
+    }
+}
+
+/// `check` the particles `ids` (sorted by their x, `xs`) with x below `limit`, in order, or
+/// (`back`) those above it, from the end.
+#[inline(always)]
+fn window(ids: &[u32], xs: &[f64], limit: f64, back: bool, check: &mut impl FnMut(u32)) {
+    let run = ids.iter().zip(xs);
+    if back {
+        for (&b, &x) in run.rev() {
+            if x <= limit {
+                break;
+            }
+            check(b);
+        }
+    } else {
+        for (&b, &x) in run {
+            if x >= limit {
+                break;
+            }
+            check(b);
         }
     }
 }
