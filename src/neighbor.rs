@@ -84,14 +84,16 @@ pub struct NeighborList {
     task_cells: Vec<usize>,
 }
 
-/// What one task of the candidate search reuses between builds: the pairs it found, its
-/// stencil as runs of the cell-sorted particles, and the particles of those runs (index,
-/// position, radius + skin).
+/// What one task of the candidate search reuses between builds: the pairs it found; with the
+/// full stencil a cell's stencil as runs of the cell-sorted particles and the particles of those
+/// runs (index, position, radius + skin); with the half stencil a row being sorted by x.
 #[derive(Clone, Debug, Default)]
 struct SearchBuf {
     pairs: Vec<[u32; 2]>,
     runs: Vec<(u32, u32)>,
     candidates: Vec<(u32, Vec3, f64)>,
+    /// A row's particles with their x while it is sorted.
+    by_x: Vec<(f64, u32)>,
 }
 
 /// The inputs of the candidate search: particles sorted into the cells of the grid.
@@ -213,7 +215,7 @@ impl Search<'_> {
     /// The full stencil (a short periodic axis makes −1 and +1 the same cell): every neighbour
     /// cell of each cell, gathered once per cell, each pair kept from the side of its lower index.
     fn run_cells<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
-        let SearchBuf { pairs, runs, candidates } = buf;
+        let SearchBuf { pairs, runs, candidates, .. } = buf;
         pairs.clear();
         let (grid, p) = (self.grid, self.p);
         for c in cells {
@@ -600,8 +602,10 @@ impl NeighborList {
         self.task_cells.extend((0..tasks).map(first));
         self.task_cells.push(units);
         let bounds = &self.task_cells;
+        self.search.resize_with(tasks, SearchBuf::default);
         if half {
-            sort_rows(&mut self.sorted, &mut self.row_x, starts, bounds, row_cells, &grid, p, parallel);
+            let bufs = &mut self.search;
+            sort_rows(&mut self.sorted, &mut self.row_x, starts, bounds, row_cells, &grid, p, bufs, parallel);
         }
         let table = grid.neighbour_table();
         let search = Search {
@@ -616,7 +620,6 @@ impl NeighborList {
             p,
             mi,
         };
-        self.search.resize_with(tasks, SearchBuf::default);
         if parallel {
             self.search.par_iter_mut().enumerate().for_each(|(k, buf)| search.run(bounds[k]..bounds[k + 1], buf));
         } else {
@@ -695,7 +698,8 @@ impl NeighborList {
 
 /// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
 /// `cell_start[row × row_cells]`) by x, ties by index, and put the sorted x (on a periodic x
-/// wrapped into its interval) into `row_x`; in parallel over the tasks of rows `bounds`.
+/// wrapped into its interval) into `row_x`; task t sorts the rows `bounds[t]..bounds[t + 1]`
+/// with the scratch of `bufs[t]`, in parallel with `parallel`.
 #[allow(clippy::too_many_arguments)]
 fn sort_rows(
     sorted: &mut [u32],
@@ -705,6 +709,7 @@ fn sort_rows(
     row_cells: usize,
     grid: &Grid,
     p: &Particles,
+    bufs: &mut [SearchBuf],
     parallel: bool,
 ) {
     let (lo, len) = (grid.lo[0], grid.size[0] * grid.n[0] as f64);
@@ -716,8 +721,8 @@ fn sort_rows(
     row_x.resize(sorted.len(), 0.0);
     let row_start = |r: usize| cell_start[r * row_cells] as usize;
     // one task's rows: its slices of `sorted` and `row_x` start at particle `first`
-    let task = |rows: std::ops::Range<usize>, first: usize, ids: &mut [u32], xs: &mut [f64]| {
-        let mut by_x: Vec<(f64, u32)> = Vec::new();
+    let task = |rows: std::ops::Range<usize>, first: usize, ids: &mut [u32], xs: &mut [f64], buf: &mut SearchBuf| {
+        let by_x = &mut buf.by_x;
         for r in rows {
             let (s, e) = (row_start(r) - first, row_start(r + 1) - first);
             by_x.clear();
@@ -730,19 +735,19 @@ fn sort_rows(
     };
     let tasks = bounds.len() - 1;
     if !parallel {
-        task(bounds[0]..bounds[tasks], 0, sorted, row_x);
+        task(bounds[0]..bounds[tasks], 0, sorted, row_x, &mut bufs[0]);
         return;
     }
     let mut parts = Vec::with_capacity(tasks);
     let (mut ids, mut xs) = (sorted, &mut row_x[..]);
-    for t in 0..tasks {
+    for (t, buf) in bufs[..tasks].iter_mut().enumerate() {
         let size = row_start(bounds[t + 1]) - row_start(bounds[t]);
         let (a, rest) = ids.split_at_mut(size);
         let (b, rest_x) = xs.split_at_mut(size);
-        parts.push((t, a, b));
+        parts.push((t, a, b, buf));
         (ids, xs) = (rest, rest_x);
     }
-    parts.into_par_iter().for_each(|(t, a, b)| task(bounds[t]..bounds[t + 1], row_start(bounds[t]), a, b));
+    parts.into_par_iter().for_each(|(t, a, b, buf)| task(bounds[t]..bounds[t + 1], row_start(bounds[t]), a, b, buf));
 }
 
 /// A stable counting sort of `items` (bucket, item) into `buckets` buckets: `starts` becomes the
