@@ -250,6 +250,36 @@ fn bench_runs_several_thread_counts_in_rounds_and_reports_the_speed_up() {
 }
 
 #[test]
+fn bench_runs_the_scripts_callbacks_as_dem_run_does() {
+    // one particle at rest without gravity until after_step switches gravity on: over 1000
+    // steps of 1 ms it falls ½ g t² ≈ 4.9 m (a benchmark that skipped the callback, as T11's
+    // once did, would time a scene that never moves: its hourglass never opened)
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("fall.rhai");
+    let text = "let s = LinearViscoelasticSpecies();\ns.density = 1000.0;\ns.stiffness = 1.0;\nsim.add_species(s);\n\
+                let p = SphericalParticle();\np.radius = 0.01;\np.position = vec3(0.0, 0.0, 10.0);\nsim.add_particle(p);\n\
+                sim.gravity = vec3(0.0, 0.0, 0.0);\nsim.time_step = 1e-3;\nsim.time_max = 1.0;\nsim.file_type = NO_FILE;\n\
+                fn after_step(sim) { sim.gravity = vec3(0.0, 0.0, -9.81); }\n";
+    std::fs::write(&p, text).unwrap();
+    let out = dem()
+        .args(["bench", p.to_str().unwrap(), "--model-steps", "0", "--threads", "1"])
+        .current_dir(dir.path())
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    let log = String::from_utf8(out.stderr).unwrap();
+    let z: f64 = log
+        .split("mean z ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .unwrap_or_else(|| panic!("mean z in {log}"))
+        .parse()
+        .unwrap();
+    assert!((z - (10.0 - 0.5 * 9.81)).abs() < 0.05, "mean z {z}: {log}");
+}
+
+#[test]
 fn bench_rejects_a_scene_it_does_not_know() {
     dem()
         .args(["bench", "settle-999", "--steps", "10"])

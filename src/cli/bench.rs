@@ -8,7 +8,7 @@
 //! on with the model the scene needs and with the full one (`full/min`, [`study::model::compare`]).
 
 use crate::io::OutputWriter;
-use crate::run::{NoHooks, RunControl, run};
+use crate::run::{RunControl, run};
 use crate::script::{Limits, ScriptHost};
 use crate::study;
 use std::path::{Path, PathBuf};
@@ -167,8 +167,8 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
         let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
         sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
         let mut ctl = RunControl { max_steps: steps, ..Default::default() };
-        let summary = run(&sim, &mut writer, &mut NoHooks, &mut ctl).map_err(|e| e.to_string())?;
-        let _ = &mut host; // callbacks of a script scene are not run by the benchmark
+        // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
+        let summary = run(&sim, &mut writer, &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
         let s = sim.borrow();
         // before the comparison, which holds two more copies of the scene
         let peak = memory("VmHWM:");
