@@ -621,11 +621,20 @@ impl Simulation {
         let blocks = nb.block_pairs.len() - 1;
         // without cross pairs and records, no pair's result is stored
         let store = RECORD || !nb.cross.is_empty();
-        let own = |b: Block| {
-            if store {
-                ctx.pairs::<FRICTION, PERIODIC, RECORD, true>(b.pairs, b.out, b.force, b.torque, b.first)
-            } else {
-                ctx.pairs::<FRICTION, PERIODIC, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
+        // a scene too large for the caches waits on its partners' positions: fetch them ahead
+        let ahead = n >= self.parallel.prefetch_from;
+        let own = |b: Block| match (store, ahead) {
+            (true, false) => {
+                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, false>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (true, true) => {
+                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, true>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (false, false) => {
+                ctx.pairs::<FRICTION, PERIODIC, false, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (false, true) => {
+                ctx.pairs::<FRICTION, PERIODIC, false, false, true>(b.pairs, b.out, b.force, b.torque, b.first)
             }
         };
         whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
@@ -844,6 +853,24 @@ impl<'a> Laws<'a> {
     }
 }
 
+/// How many pairs ahead the pair kernel prefetches the position of I from
+/// [`crate::simulation::Parallelism::prefetch_from`] particles on (16 to 64 gave the same at
+/// 10⁶ particles; 8 was too close).
+const PREFETCH_AHEAD: usize = 32;
+
+/// Ask for the cache line holding `x` without waiting for it.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint that reads nothing into the program and cannot fault (here
+    // for the address of a live reference); SSE, which it needs, is part of every x86-64 CPU.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// Read-only inputs of the pair kernel.
 #[derive(Clone, Copy)]
 struct PairCtx<'a> {
@@ -859,9 +886,10 @@ impl PairCtx<'_> {
     /// force and touching flag go into `out` with `RECORD`, or where I is not among them (a
     /// cross pair, possible with `CROSS`). The pairs are sorted by P, so P's sum is carried in
     /// registers from its first pair to its last (the same additions in the same order as
-    /// through memory, without a store and a reload per pair).
+    /// through memory, without a store and a reload per pair). With `AHEAD` the position of the
+    /// I of the pair [`PREFETCH_AHEAD`] places on is fetched into the cache meanwhile.
     #[inline]
-    fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool>(
+    fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool, const AHEAD: bool>(
         &self,
         pairs: &[[u32; 2]],
         out: PairOut,
@@ -880,6 +908,9 @@ impl PairCtx<'_> {
         let mut cur = usize::MAX;
         let (mut fp, mut tp) = (Vec3::zeros(), Vec3::zeros());
         for (k, pr) in pairs.iter().enumerate() {
+            if AHEAD && let Some(next) = pairs.get(k + PREFETCH_AHEAD) {
+                prefetch(&ctx.b.pos[next[1] as usize]);
+            }
             let (a, b) = (pr[0] as usize, pr[1] as usize);
             let mut hist = if FRICTION { hist_out[k] } else { History::default() };
             // b > a ≥ first; I beyond this run's particles: a cross pair, added by I's block

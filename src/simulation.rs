@@ -130,21 +130,25 @@ impl ContactState {
     }
 }
 
-/// When the force loop uses several threads (if rayon has more than one). Results do not depend
-/// on it: sums run in the same order either way.
+/// When the force loop uses several threads (if rayon has more than one), and when its pair
+/// kernel prefetches. Results depend on neither: sums run in the same order either way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Parallelism {
     /// Go parallel from this many candidate pairs ...
     pub min_pairs: usize,
     /// ... or this many particles.
     pub min_particles: usize,
+    /// From this many particles the pair kernel asks for the position of the pair 32 places on
+    /// while it computes this one (a scene whose positions are far beyond a core's cache).
+    pub prefetch_from: usize,
 }
 
 impl Default for Parallelism {
     /// Measured on 2 cores (settle-N, force blocks balanced by pairs): threads lose at 4096
-    /// particles (6600 pairs) and win from 8000 (11400 pairs).
+    /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching took 5–8 % off
+    /// settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11 (612) 6 %.
     fn default() -> Self {
-        Parallelism { min_pairs: 16_384, min_particles: 6144 }
+        Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000 }
     }
 }
 

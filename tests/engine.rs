@@ -108,7 +108,7 @@ fn run_with_threads(threads: usize, steps: usize, friction: bool) -> Simulation 
     pool.install(|| {
         let mut sim = settle_scene(friction);
         // parallel passes even for this small scene
-        sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
+        sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
         sim.prepare().unwrap();
         for _ in 0..steps {
             sim.step();
@@ -129,6 +129,29 @@ fn results_are_bit_identical_at_one_and_two_threads() {
         assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
         assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}");
         assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
+        assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
+        assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+    }
+}
+
+#[test]
+fn prefetching_changes_no_result() {
+    // the kernel that prefetches (scenes of 200000 particles and more) against the one that
+    // does not, with and without friction, with the cross pairs of five force blocks
+    for friction in [true, false] {
+        let run = |prefetch_from: usize| {
+            let mut sim = settle_scene(friction);
+            sim.parallel.prefetch_from = prefetch_from;
+            sim.prepare().unwrap();
+            for _ in 0..1500 {
+                sim.step();
+            }
+            sim
+        };
+        let (a, b) = (run(0), run(usize::MAX));
+        assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
+        assert!(!a.contacts.neighbors.cross.is_empty(), "the scene must have cross pairs");
+        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}");
         assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
         assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
     }
@@ -163,7 +186,7 @@ fn fused_steps_equal_the_separate_passes() {
         let (fused, separate) = pool.install(|| {
             let run = |fused: bool| {
                 let mut sim = settle_scene(friction);
-                sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
+                sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
                 sim.prepare().unwrap();
                 for _ in 0..1500 {
                     if fused {
@@ -286,7 +309,7 @@ fn sorting_by_cell_keeps_restarts_and_threads_bit_identical() {
     assert!(state_by_id(&straight) == state_by_id(&second), "restart across a reorder differs");
     let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| {
         let mut s = settle_n(n);
-        s.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0 };
+        s.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
         s.prepare().unwrap();
         for _ in 0..2300 {
             s.step();
