@@ -1,10 +1,13 @@
 //! Neighbour search: a Verlet list of candidate pairs built on a cell grid.
 //!
-//! The grid has cells no smaller than the largest interaction distance 2 r_max + skin, so every
-//! pair closer than that lies in the same or an adjacent cell (27 cells in 3D; when all particles
-//! share one z the grid is one cell thick and the stencil is the 2D one of 9 cells). Pairs closer
-//! than r_i + r_j + skin are kept; the list stays valid until some particle has moved more than
-//! skin/2 since the build (then no pair can have come into contact unseen).
+//! Each particle has a displacement allowance h_i: skin/2, or in a flow of skewed speeds (a fast
+//! stream beside a slow bulk) skin/2 for the fastest particle and less, in proportion to their
+//! speeds, for slower ones ([`allowances`]). Pairs closer than (r_i + h_i) + (r_j + h_j) are kept;
+//! the list stays valid until some particle has moved more than its h_i since the build (then no
+//! pair can have come into contact unseen). The grid has cells no smaller than the largest
+//! interaction distance 2 max(r + h) ≤ 2 r_max + skin, so every such pair lies in the same or an
+//! adjacent cell (27 cells in 3D; when all particles share one z the grid is one cell thick and
+//! the stencil is the 2D one of 9 cells).
 //!
 //! Each pair is stored once as (P, I) with P < I (storage indices), and the list is sorted by
 //! (P, I). The particles are cut into force blocks of [`force_block`] consecutive indices, the
@@ -48,8 +51,17 @@ pub struct NeighborList {
     pub cross: Vec<u32>,
     /// Scratch of the cross-pair index: (I's block, pair).
     cross_found: Vec<(usize, u32)>,
-    /// Verlet skin (m).
+    /// Verlet skin (m): twice the displacement allowance of the fastest particle.
     pub skin: f64,
+    /// Each particle's displacement allowance h_i since the build (m), from skin/2 for the
+    /// fastest particle down to a floor for slow ones ([`allowances`]); the pairs are those with
+    /// |x_a − x_b| < (r_a + h_a) + (r_b + h_b), and the list stays valid while |Δx_i| ≤ h_i.
+    pub allow: Vec<f64>,
+    /// The smallest allowance, and whether every particle has it.
+    allow_min: f64,
+    uniform: bool,
+    /// Scratch of [`allowances`]: the sampled squared speeds.
+    speed_sample: Vec<f64>,
     /// Number of builds so far (diagnostics).
     pub builds: u64,
     /// Per wall, the particles (increasing storage index) that may touch it before the next
@@ -101,8 +113,9 @@ struct Search<'a> {
     grid: &'a Grid,
     table: &'a [Vec<[usize; 3]>; 3],
     half: bool,
-    skin: f64,
-    r_max: f64,
+    /// The particles' allowances and the largest reach max(r_i + h_i).
+    allow: &'a [f64],
+    q_max: f64,
     cell_start: &'a [u32],
     /// The particles by cell; with the half stencil each row of cells (along x) sorted by x.
     sorted: &'a [u32],
@@ -128,7 +141,7 @@ impl Search<'_> {
 
     /// The half stencil on rows of cells sorted by x: a particle meets the particles after it
     /// in its own row and those of the four forward rows (dy, dz) = (+1, 0), (−1, +1), (0, +1),
-    /// (+1, +1) that lie within its reach r + r_max + skin along x, a window that slides along
+    /// (+1, +1) that lie within its reach (r + h) + q_max along x, a window that slides along
     /// each row as the particle's x grows (and on a periodic x also meets those the boundary
     /// brings within it from the other end of the row).
     fn run_rows<const PERIODIC: bool>(&self, rows: std::ops::Range<usize>, buf: &mut SearchBuf) {
@@ -136,13 +149,14 @@ impl Search<'_> {
         pairs.clear();
         let (g, sorted, xs) = (self.grid, self.sorted, &self.row_x[..self.sorted.len()]);
         // one length for both: one bounds check on an index covers them
-        let (pos, radius) = (&self.p.pos[..], &self.p.radius[..self.p.pos.len()]);
+        let n = self.p.pos.len();
+        let (pos, radius, allow) = (&self.p.pos[..], &self.p.radius[..n], &self.allow[..n]);
         let [nx, ny, _] = g.n;
         // a periodic x is the interval [lo, lo + len); its rows have at least 3 cells, so the
         // windows (at most a cell wide on each side) never meet their own images
         let (lo, len, wraps) = (g.lo[0], g.size[0] * nx as f64, PERIODIC && g.periodic[0]);
         let widen = 1.0 + 1e-9;
-        let w_max = (2.0 * self.r_max + self.skin) * widen;
+        let w_max = 2.0 * self.q_max * widen;
         let row = |y: usize, z: usize| {
             let q = z * ny + y;
             (self.cell_start[q * nx] as usize, self.cell_start[(q + 1) * nx] as usize)
@@ -173,15 +187,15 @@ impl Search<'_> {
             }
             for k in s..e {
                 let a = sorted[k];
-                let (xi, xa, ra) = (xs[k], pos[a as usize], radius[a as usize]);
-                let w = (ra + self.r_max + self.skin) * widen;
+                let (xi, xa, qa) = (xs[k], pos[a as usize], radius[a as usize] + allow[a as usize]);
+                let w = (qa + self.q_max) * widen;
                 let mut check = |b: u32| {
                     let b_at = b as usize;
                     let mut d = xa - pos[b_at];
                     if PERIODIC {
                         self.mi.apply(&mut d);
                     }
-                    let reach = ra + (radius[b_at] + self.skin);
+                    let reach = qa + (radius[b_at] + allow[b_at]);
                     if d.norm_squared() < reach * reach {
                         pairs.push(if a < b { [a, b] } else { [b, a] });
                     }
@@ -228,18 +242,18 @@ impl Search<'_> {
             candidates.clear();
             for &(s1, e1) in runs.iter() {
                 for &b in &self.sorted[s1 as usize..e1 as usize] {
-                    candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.skin));
+                    candidates.push((b, p.pos[b as usize], p.radius[b as usize] + self.allow[b as usize]));
                 }
             }
             for &a in &self.sorted[s0..e0] {
-                let (xa, ra) = (p.pos[a as usize], p.radius[a as usize]);
+                let (xa, qa) = (p.pos[a as usize], p.radius[a as usize] + self.allow[a as usize]);
                 for (b, xb, reach_b) in candidates.iter() {
                     if *b > a {
                         let mut d = xa - xb;
                         if PERIODIC {
                             self.mi.apply(&mut d);
                         }
-                        let reach = ra + reach_b;
+                        let reach = qa + reach_b;
                         if d.norm_squared() < reach * reach {
                             pairs.push([a, *b]);
                         }
@@ -491,6 +505,7 @@ impl NeighborList {
         self.cross = Vec::new();
         self.cross_found = Vec::new();
         self.pos_at_build = Vec::new();
+        self.allow = Vec::new();
         self.cell_of = Vec::new();
         self.sorted = Vec::new();
         self.row_x = Vec::new();
@@ -501,7 +516,7 @@ impl NeighborList {
         self.valid
     }
 
-    /// True if the list must be rebuilt: invalidated, or a particle moved more than skin/2.
+    /// True if the list must be rebuilt: invalidated, or a particle moved more than its allowance.
     pub fn needs_rebuild(&self, p: &Particles, mi: &MinImage) -> bool {
         // a NaN position counts as moved
         let d2 = self.max_displacement2(p, mi);
@@ -517,17 +532,31 @@ impl NeighborList {
         let d2 = |(i, (x, x0)): (usize, (&Vec3, &[f32; 3]))| displacement2(x, x0, wrapped(i), mi);
         // the largest, or NaN if any is: the same in any order
         let larger = |m: f64, d: f64| if d > m || d.is_nan() { d } else { m };
-        if self.parallel {
-            p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(d2).reduce(|| 0.0, larger)
-        } else {
-            p.pos.iter().zip(&self.pos_at_build).enumerate().map(d2).fold(0.0, larger)
+        if self.uniform {
+            return if self.parallel {
+                p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(d2).reduce(|| 0.0, larger)
+            } else {
+                p.pos.iter().zip(&self.pos_at_build).enumerate().map(d2).fold(0.0, larger)
+            };
         }
+        // each particle's displacement beyond the smallest allowance's share of its own,
+        // |Δx_i| − (h_i − h_min): the list is stale once one exceeds h_min, and a drift of s per
+        // particle raises the largest by at most s
+        let (allow, h_min) = (&self.allow[..p.len()], self.allow_min);
+        let excess = |(i, x): (usize, (&Vec3, &[f32; 3]))| d2((i, x)).sqrt() - (allow[i] - h_min);
+        let e = if self.parallel {
+            p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(excess).reduce(|| 0.0, larger)
+        } else {
+            p.pos.iter().zip(&self.pos_at_build).enumerate().map(excess).fold(0.0, larger)
+        };
+        e * e
     }
 
     /// After a drift by at most `step` (m) per particle: true if the list must be rebuilt.
     /// The bound grows by `step` each call (plus a relative 10⁻⁹ for rounding); only when it
-    /// passes skin/2 are the displacements measured, and then the measurement (if still
-    /// within skin/2) becomes the new bound. The answer is the same as measuring every step;
+    /// passes the smallest allowance h_min are the displacements measured (as excesses, see
+    /// `max_displacement2`), and then the measurement (if still within h_min) becomes the new
+    /// bound. The answer is the same as measuring every step;
     /// most steps cost one addition instead of a pass over the positions.
     pub fn check_drift(&mut self, step: f64, p: &Particles, mi: &MinImage) -> bool {
         self.drift += step * (1.0 + 1e-9);
@@ -544,10 +573,10 @@ impl NeighborList {
         }
     }
 
-    /// The squared displacement beyond which the list is stale: (skin/2 − rounding of the stored
-    /// build positions)².
+    /// The squared displacement (of the particles with the smallest allowance) beyond which the
+    /// list is stale: (h_min − rounding of the stored build positions)².
     pub fn displacement_limit2(&self) -> f64 {
-        let h = (0.5 * self.skin - 2.0 * self.rounding).max(0.0);
+        let h = (self.allow_min - 2.0 * self.rounding).max(0.0);
         h * h
     }
 
@@ -568,11 +597,14 @@ impl NeighborList {
             self.pos_at_build.extend(p.pos.iter().map(to_f32));
         }
         self.rounding = p.pos.iter().map(|x| x.amax()).fold(0.0, f64::max) * f32::EPSILON as f64;
+        allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin);
+        self.allow_min = self.allow.iter().copied().fold(0.5 * self.skin, f64::min);
+        self.uniform = self.allow_min == 0.5 * self.skin;
         if n < 2 {
             return;
         }
-        let (_, r_max) = p.radius_range();
-        let grid = Grid::new(p, boundaries, 2.0 * r_max + self.skin);
+        let q_max = p.radius.iter().zip(&self.allow).map(|(r, h)| r + h).fold(0.0, f64::max);
+        let grid = Grid::new(p, boundaries, 2.0 * q_max);
         let ncell = grid.n[0] * grid.n[1] * grid.n[2];
 
         // counting sort of particles into cells
@@ -612,8 +644,8 @@ impl NeighborList {
             grid: &grid,
             table: &table,
             half,
-            skin: self.skin,
-            r_max,
+            allow: &self.allow,
+            q_max,
             cell_start: starts,
             sorted: &self.sorted,
             row_x: &self.row_x,
@@ -694,6 +726,43 @@ impl NeighborList {
         counting_sort(&mut self.cross_start, blocks, found.iter().copied(), |slot, k| cross[slot] = k);
         self.cross_found = found;
     }
+}
+
+/// Fraction of the fastest particle's allowance below which no particle's goes.
+const ALLOW_FLOOR: f64 = 0.1;
+
+/// Allowances follow the speeds only when the median speed is below this fraction of the
+/// largest (an hourglass or silo draining: a fast stream beside a slow bulk). Where most
+/// particles move alike (settle-N falling, 0.6–0.8 v_max), a slow particle's narrow allowance is
+/// soon used up by a collision, and the extra rebuilds made settle-64000 20 % slower.
+const SKEWED_SPEEDS: f64 = 0.125;
+
+/// At most this many particles (every k-th) estimate the median speed.
+const MEDIAN_SAMPLES: usize = 1024;
+
+/// Each particle's displacement allowance for a list built now (m). In a flow whose speeds are
+/// skewed ([`SKEWED_SPEEDS`]), h_max for the fastest particle and in proportion to its speed
+/// for the others, h_i = h_max clamp(|v_i| / v_max, [`ALLOW_FLOOR`], 1), so that each is
+/// expected to use up its allowance in about the same time and a slow particle gets a narrow
+/// shell of candidates (T11: 2400–2670 candidates a step while it drains, 1400–1700 with them,
+/// and 3.5–7.5 % off its time); otherwise, and at rest, h_max for every particle.
+fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max: f64) {
+    allow.clear();
+    let v2max = p.vel.iter().map(|v| v.norm_squared()).fold(0.0, f64::max);
+    let stride = p.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    sample.clear();
+    sample.extend(p.vel.iter().step_by(stride).map(|v| v.norm_squared()));
+    let skewed = !sample.is_empty() && v2max.is_finite() && {
+        let mid = sample.len() / 2;
+        let (_, median2, _) = sample.select_nth_unstable_by(mid, f64::total_cmp);
+        *median2 < SKEWED_SPEEDS * SKEWED_SPEEDS * v2max
+    };
+    if !skewed {
+        allow.resize(p.len(), h_max);
+        return;
+    }
+    let inv = 1.0 / v2max.sqrt();
+    allow.extend(p.vel.iter().map(|v| h_max * (v.norm() * inv).clamp(ALLOW_FLOOR, 1.0)));
 }
 
 /// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
@@ -985,51 +1054,86 @@ mod tests {
     }
 
     /// The drift bound answers as a measurement would: no rebuild while every particle is
-    /// within skin/2 of its build position, a rebuild once one is not (one fast particle among
-    /// slow ones, speeds changing from step to step).
+    /// within its allowance of its build position, a rebuild once one is not (one fast particle
+    /// among slow ones, speeds changing from step to step). Built at rest the allowances are all
+    /// skin/2; built from the speeds, they follow them while particle 3 is fast (a skewed flow),
+    /// and the list still holds every pair in contact.
     #[test]
     fn the_drift_bound_never_misses_a_particle_that_moved_far() {
-        let mut p = lattice(5, 1.0, 0.45);
-        let mi = MinImage::default();
-        let mut nl = NeighborList::new(0.2);
-        nl.build(&p, &[], &mi, false);
-        let mut start = p.pos.clone();
-        let dt = 1e-3;
-        let mut state = 7u64;
-        let mut rand = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let dirs: Vec<Vec3> =
-            (0..p.len()).map(|_| Vec3::new(rand() - 0.5, rand() - 0.5, rand() - 0.5).normalize()).collect();
-        let (mut rebuilds, mut measured) = (0, 0);
-        for step in 0..4000 {
-            // each particle keeps its direction; most crawl, particle 3 is fast in bursts
-            let mut vmax: f64 = 0.0;
-            for (i, (x, dir)) in p.pos.iter_mut().zip(&dirs).enumerate() {
-                let speed = if i == 3 && step % 300 < 100 { 2.0 } else { 0.05 * rand() };
-                *x += dir * speed * dt;
-                vmax = vmax.max(speed);
+        for from_speeds in [false, true] {
+            let mut p = lattice(5, 1.0, 0.45);
+            let mi = MinImage::default();
+            let mut nl = NeighborList::new(0.2);
+            nl.build(&p, &[], &mi, false);
+            let mut start = p.pos.clone();
+            let dt = 1e-3;
+            let mut state = 7u64;
+            let mut rand = || {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let dirs: Vec<Vec3> =
+                (0..p.len()).map(|_| Vec3::new(rand() - 0.5, rand() - 0.5, rand() - 0.5).normalize()).collect();
+            let (mut rebuilds, mut measured, mut skewed, mut touching) = (0, 0, 0, 0);
+            for step in 0..4000 {
+                // each particle keeps its direction; most crawl, particle 3 is fast in bursts
+                let mut vmax: f64 = 0.0;
+                for (i, ((x, v), dir)) in p.pos.iter_mut().zip(&mut p.vel).zip(&dirs).enumerate() {
+                    let speed = if i == 3 && step % 300 < 100 { 2.0 } else { 0.05 * rand() };
+                    *x += dir * speed * dt;
+                    if from_speeds {
+                        *v = dir * speed;
+                    }
+                    vmax = vmax.max(speed);
+                }
+                let before = nl.drift;
+                let rebuild = nl.check_drift(vmax * dt, &p, &mi);
+                if nl.drift < before {
+                    measured += 1;
+                }
+                if rebuild {
+                    assert!(nl.needs_rebuild(&p, &mi), "step {step}: rebuild only when a particle moved far");
+                    nl.build(&p, &[], &mi, false);
+                    start.clone_from(&p.pos);
+                    rebuilds += 1;
+                    skewed += !nl.uniform as usize;
+                    assert_eq!(nl.uniform, nl.allow.iter().all(|&h| h == 0.5 * nl.skin));
+                    if !nl.uniform {
+                        assert_eq!(nl.allow[3], 0.5 * nl.skin, "the fastest particle has the whole allowance");
+                        assert!(nl.allow.iter().all(|&h| h >= ALLOW_FLOOR * 0.5 * nl.skin));
+                    }
+                    let q = |i: usize| p.radius[i] + nl.allow[i];
+                    let within = |a: usize, c: usize| (p.pos[a] - p.pos[c]).norm() < q(a) + q(c);
+                    let want: Vec<[u32; 2]> = (0..p.len())
+                        .flat_map(|a| {
+                            (a + 1..p.len()).filter(move |&c| within(a, c)).map(move |c| [a as u32, c as u32])
+                        })
+                        .collect();
+                    assert_eq!(nl.pairs, want, "step {step}: the pairs within their reach");
+                } else {
+                    let moved: Vec<f64> = p.pos.iter().zip(&start).map(|(x, x0)| (x - x0).norm()).collect();
+                    for (i, (d, h)) in moved.iter().zip(&nl.allow).enumerate() {
+                        assert!(d <= h, "step {step}: particle {i} moved {d} > its allowance {h} unnoticed");
+                    }
+                    let far = moved.iter().zip(&nl.allow).map(|(d, h)| d - (h - nl.allow_min)).fold(0.0, f64::max);
+                    // the bound is on the distance from the stored f32 positions, which are within
+                    // `rounding` of the true ones
+                    assert!(nl.drift + nl.rounding >= far, "step {step}: bound {} < excess {far}", nl.drift);
+                    // every pair in contact is a candidate
+                    for a in 0..p.len() {
+                        for c in a + 1..p.len() {
+                            if (p.pos[a] - p.pos[c]).norm() < p.radius[a] + p.radius[c] {
+                                assert!(nl.pairs.contains(&[a as u32, c as u32]), "step {step}: pair {a}-{c} missed");
+                                touching += 1;
+                            }
+                        }
+                    }
+                }
             }
-            let far = (0..p.len()).map(|i| (p.pos[i] - start[i]).norm()).fold(0.0, f64::max);
-            let before = nl.drift;
-            let rebuild = nl.check_drift(vmax * dt, &p, &mi);
-            if nl.drift < before {
-                measured += 1;
-            }
-            if rebuild {
-                assert!(nl.needs_rebuild(&p, &mi), "step {step}: rebuild only when a particle moved far");
-                nl.build(&p, &[], &mi, false);
-                start.clone_from(&p.pos);
-                rebuilds += 1;
-            } else {
-                assert!(far <= 0.5 * nl.skin, "step {step}: a particle moved {far} > skin/2 unnoticed");
-                // the bound is on the distance from the stored f32 positions, which are within
-                // `rounding` of the true ones
-                assert!(nl.drift + nl.rounding >= far, "step {step}: bound {} < displacement {far}", nl.drift);
-            }
+            assert!(rebuilds >= 10, "{rebuilds} rebuilds");
+            assert!(measured >= 5, "the bound was tightened by measurements {measured} times");
+            assert_eq!(skewed > 0, from_speeds, "{skewed} of {rebuilds} builds followed the speeds");
+            assert!(touching > 100, "particle 3 must meet others: {touching} pair-steps in contact");
         }
-        assert!(rebuilds >= 10, "{rebuilds} rebuilds");
-        assert!(measured >= 5, "the bound was tightened by measurements {measured} times");
     }
 }

@@ -443,16 +443,18 @@ impl Simulation {
         }
         let parallel = p.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
         c.neighbors.build(p, &self.boundaries, mi, parallel);
-        // a particle moves less than skin/2 before the next build, so a static wall farther than
-        // r + skin/2 cannot touch it; moving walls are always candidates
-        let reach = 0.5 * c.neighbors.skin;
+        // a particle moves less than its allowance h_i before the next build, so a static wall
+        // farther than r + h_i cannot touch it; moving walls are always candidates
         let walls = &self.walls;
-        c.neighbors.build_wall_lists(
+        let nb = &mut c.neighbors;
+        let allow = std::mem::take(&mut nb.allow);
+        nb.build_wall_lists(
             p.len(),
             walls.len(),
             |w| walls[w].is_moving(),
-            |w, parallel, list| walls[w].near_particles(&p.pos, &p.radius, reach, parallel, list),
+            |w, parallel, list| walls[w].near_particles(&p.pos, &p.radius, &allow, parallel, list),
         );
+        nb.allow = allow;
         let np = c.neighbors.pairs.len();
         c.pair_force.clear();
         c.pair_force.resize(np, Vec3::zeros());

@@ -177,6 +177,39 @@ fn results_do_not_depend_on_the_verlet_skin() {
     }
 }
 
+/// A lattice falling from rest with a few particles shot through it: a skewed flow, whose
+/// particles get displacement allowances in proportion to their speeds. The contacts, and so
+/// every number, are those of a tiny uniform skin rebuilt far more often.
+#[test]
+fn results_do_not_depend_on_the_allowances_of_a_skewed_flow() {
+    for kind in [SpeciesKind::LinearViscoelastic, SpeciesKind::LinearViscoelasticFriction] {
+        let run = |skin: f64| {
+            let mut sim = settle_lattice(10, species(kind, 0.3), 3, 0.0);
+            for i in 0..8 {
+                sim.particles.vel[i * 123 + 40] = vec3(0.3, -0.2, 0.8 - 0.2 * i as f64);
+            }
+            sim.contacts.neighbors.skin = skin;
+            sim.contacts.skin_auto = false;
+            sim.prepare().unwrap();
+            let (mut skewed, mut contacts) = (0, 0);
+            for step in 0..3000 {
+                sim.step();
+                let nb = &sim.contacts.neighbors;
+                skewed += nb.allow.iter().any(|&h| h < 0.5 * nb.skin) as usize;
+                if step % 10 == 0 {
+                    contacts += sim.contact_records().len();
+                }
+            }
+            (sim, skewed, contacts)
+        };
+        let ((a, skewed, contacts), (b, ..)) = (run(6e-4), run(2e-5));
+        assert!(skewed > 1000, "the allowances must follow the speeds: {skewed} of 3000 steps");
+        assert!(b.contacts.neighbors.builds > 3 * a.contacts.neighbors.builds);
+        assert!(contacts > 50, "the shots must hit: {contacts} contacts in 300 samples");
+        assert_eq!(state_by_id(&a), state_by_id(&b), "{kind:?}");
+    }
+}
+
 /// Step 2 fused with the body forces of step 4 gives the numbers of the separate passes, with
 /// friction and without, on one thread and on two, rebuilds included.
 #[test]

@@ -125,12 +125,13 @@ impl Wall {
     }
 
     /// Append to `out`, in increasing order, the particles (positions `pos`, radii `radius`)
-    /// this wall reaches within `reach`: d < r + reach. On rayon's threads with `parallel`.
-    pub fn near_particles(&self, pos: &[Vec3], radius: &[f64], reach: f64, parallel: bool, out: &mut Vec<u32>) {
+    /// this wall reaches within their `reach`: d < r_i + reach_i. On rayon's threads with
+    /// `parallel`.
+    pub fn near_particles(&self, pos: &[Vec3], radius: &[f64], reach: &[f64], parallel: bool, out: &mut Vec<u32>) {
         struct Near<'a> {
             pos: &'a [Vec3],
             radius: &'a [f64],
-            reach: f64,
+            reach: &'a [f64],
             parallel: bool,
             out: &'a mut Vec<u32>,
         }
@@ -138,8 +139,8 @@ impl Wall {
             type Out = ();
             fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
                 let Near { pos, radius, reach, parallel, out } = self;
-                let radius = &radius[..pos.len()];
-                let near = |i: &u32| distance(&pos[*i as usize], radius[*i as usize] + reach).is_some();
+                let (radius, reach) = (&radius[..pos.len()], &reach[..pos.len()]);
+                let near = |i: &u32| distance(&pos[*i as usize], radius[*i as usize] + reach[*i as usize]).is_some();
                 let all = 0..pos.len() as u32;
                 if parallel {
                     // rayon's extend keeps the order
@@ -237,7 +238,7 @@ mod tests {
             assert!(expect.len() > 100 && expect.len() < pos.len() - 100);
             for parallel in [false, true] {
                 let mut got = vec![];
-                two.install(|| wall.near_particles(&pos, &radius, 0.05, parallel, &mut got));
+                two.install(|| wall.near_particles(&pos, &radius, &vec![0.05; pos.len()], parallel, &mut got));
                 assert_eq!(got, expect, "{} parallel={parallel}", wall.type_name());
             }
         }
