@@ -745,7 +745,8 @@ const MEDIAN_SAMPLES: usize = 1024;
 /// for the others, h_i = h_max clamp(|v_i| / v_max, [`ALLOW_FLOOR`], 1), so that each is
 /// expected to use up its allowance in about the same time and a slow particle gets a narrow
 /// shell of candidates (T11: 2400–2670 candidates a step while it drains, 1400–1700 with them,
-/// and 3.5–7.5 % off its time); otherwise, and at rest, h_max for every particle.
+/// and 2–6 % off its time); otherwise, and at rest, h_max for every particle. A particle of
+/// non-finite speed gets the floor (its position fails the next check anyway).
 fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max: f64) {
     allow.clear();
     let v2max = p.vel.iter().map(|v| v.norm_squared()).fold(0.0, f64::max);
@@ -762,7 +763,8 @@ fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max:
         return;
     }
     let inv = 1.0 / v2max.sqrt();
-    allow.extend(p.vel.iter().map(|v| h_max * (v.norm() * inv).clamp(ALLOW_FLOOR, 1.0)));
+    let share = |r: f64| if r.is_nan() { ALLOW_FLOOR } else { r.clamp(ALLOW_FLOOR, 1.0) };
+    allow.extend(p.vel.iter().map(|v| h_max * share(v.norm() * inv)));
 }
 
 /// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
