@@ -556,8 +556,8 @@ impl NeighborList {
     /// The bound grows by `step` each call (plus a relative 10⁻⁹ for rounding); only when it
     /// passes the smallest allowance h_min are the displacements measured (as excesses, see
     /// `max_displacement2`), and then the measurement (if still within h_min) becomes the new
-    /// bound. The answer is the same as measuring every step;
-    /// most steps cost one addition instead of a pass over the positions.
+    /// bound. The answer is the same as measuring every step; most steps cost one addition
+    /// instead of a pass over the positions.
     pub fn check_drift(&mut self, step: f64, p: &Particles, mi: &MinImage) -> bool {
         self.drift += step * (1.0 + 1e-9);
         let limit2 = self.displacement_limit2();
@@ -670,14 +670,15 @@ impl NeighborList {
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with
-    /// `moving(w)`, else those `fill(w, parallel, list)` puts into the empty `list`, in increasing
-    /// order (the particles that may reach wall w within the skin; `parallel` as the last build).
+    /// `moving(w)`, else those `fill(w, parallel, allow, list)` puts into the empty `list`, in
+    /// increasing order (the particles that may reach wall w within their allowances `allow`;
+    /// `parallel` as the last build).
     pub fn build_wall_lists(
         &mut self,
         n: usize,
         walls: usize,
         moving: impl Fn(usize) -> bool,
-        fill: impl Fn(usize, bool, &mut Vec<u32>),
+        fill: impl Fn(usize, bool, &[f64], &mut Vec<u32>),
     ) {
         self.wrapped.clear();
         self.wrapped.resize(n, false);
@@ -690,7 +691,7 @@ impl NeighborList {
             let list = &mut self.wall_near[w];
             list.clear();
             if !all {
-                fill(w, self.parallel, list);
+                fill(w, self.parallel, &self.allow, list);
             }
         }
     }
@@ -998,7 +999,7 @@ mod tests {
             let want = brute_force(&p, &mi, 1.2);
             // wall candidates: what `fill` gives (see also `Wall::near_particles`)
             let near = |i: usize, w: usize| p.pos[i][w] < 2.0;
-            let fill = |w: usize, _: bool, list: &mut Vec<u32>| {
+            let fill = |w: usize, _: bool, _: &[f64], list: &mut Vec<u32>| {
                 list.extend((0..p.len() as u32).filter(|&i| near(i as usize, w)))
             };
             // a third wall moves: every particle is its candidate, and no list is filled for it

@@ -446,15 +446,12 @@ impl Simulation {
         // a particle moves less than its allowance h_i before the next build, so a static wall
         // farther than r + h_i cannot touch it; moving walls are always candidates
         let walls = &self.walls;
-        let nb = &mut c.neighbors;
-        let allow = std::mem::take(&mut nb.allow);
-        nb.build_wall_lists(
+        c.neighbors.build_wall_lists(
             p.len(),
             walls.len(),
             |w| walls[w].is_moving(),
-            |w, parallel, list| walls[w].near_particles(&p.pos, &p.radius, &allow, parallel, list),
+            |w, parallel, allow, list| walls[w].near_particles(&p.pos, &p.radius, allow, parallel, list),
         );
-        nb.allow = allow;
         let np = c.neighbors.pairs.len();
         c.pair_force.clear();
         c.pair_force.resize(np, Vec3::zeros());
