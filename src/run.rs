@@ -19,7 +19,7 @@ use crate::simulation::Simulation;
 use std::cell::RefCell;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Callbacks between the phases of a step.
@@ -263,6 +263,11 @@ pub fn run(
     // without a before_step callback nothing can move between the drift and the force
     // evaluation, so the body and wall forces are computed in the drift's pass
     let fuse = !before;
+    // the other threads stay awake until the run returns
+    let _awake = {
+        let s = sim.borrow();
+        KeepAwake::start(s.particles.len() >= s.parallel.min_particles)
+    };
     let result = (|| -> Result<()> {
         loop {
             {
@@ -340,4 +345,93 @@ pub fn run(
     }
     summary.wall_seconds = start.elapsed().as_secs_f64();
     Ok(summary)
+}
+
+/// Keeps the pool's other threads looking for work during a run's steps, so the parallel passes
+/// of a step find them awake. A rayon worker without work yields 34 times (~8 µs here) and then
+/// sleeps until a new job wakes it; a step of settle-64000 has serial stretches longer than
+/// that between its passes (the wall pass, the neighbour build's bookkeeping, a pass's uneven
+/// end), and the woken worker joins the next pass late: over 10000 steps on two threads the
+/// pair pass took 2.19 s with the workers kept awake against 2.47–2.57 s without, the particle
+/// pass 1.69 s against 1.75–1.94 s. On every thread but the loop's, a job runs whatever work it
+/// can steal (`rayon::yield_now`) until the run ends, and yields its core to other threads (the
+/// output writer) when there is none. Only for scenes large enough for the parallel passes
+/// ([`crate::simulation::Parallelism::min_particles`]).
+struct KeepAwake {
+    done: Arc<AtomicBool>,
+    /// Threads inside the loop.
+    live: Arc<AtomicUsize>,
+}
+
+impl KeepAwake {
+    /// Start where the loop runs in a pool of several threads and `wanted`; stops when dropped.
+    fn start(wanted: bool) -> Option<Self> {
+        let here = rayon::current_thread_index()?;
+        if !wanted || rayon::current_num_threads() < 2 {
+            return None;
+        }
+        let (done, live) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicUsize::new(0)));
+        let (stop, count) = (done.clone(), live.clone());
+        rayon::spawn_broadcast(move |ctx| {
+            // the loop's own thread must not stay here: the run could never end
+            if ctx.index() == here {
+                return;
+            }
+            count.fetch_add(1, Ordering::AcqRel);
+            while !stop.load(Ordering::Acquire) {
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    std::thread::yield_now();
+                }
+            }
+            count.fetch_sub(1, Ordering::AcqRel);
+        });
+        Some(KeepAwake { done, live })
+    }
+}
+
+impl Drop for KeepAwake {
+    /// Stop, and return once every thread has left the loop: the pool is idle after a run.
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
+        while self.live.load(Ordering::Acquire) > 0 {
+            std::thread::yield_now();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_other_threads_run_stolen_work_while_kept_awake_and_are_free_after() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        pool.install(|| {
+            let keep = KeepAwake::start(true).expect("two threads in a pool");
+            let t0 = Instant::now();
+            while keep.live.load(Ordering::Acquire) == 0 {
+                assert!(t0.elapsed().as_secs() < 10, "the other thread never started keeping awake");
+                std::thread::yield_now();
+            }
+            // a half that waits for the other: the kept thread must take the other
+            let go = AtomicBool::new(false);
+            rayon::join(
+                || {
+                    while !go.load(Ordering::Acquire) {
+                        assert!(t0.elapsed().as_secs() < 20, "the kept thread took no work");
+                        std::thread::yield_now();
+                    }
+                },
+                || go.store(true, Ordering::Release),
+            );
+            // dropping returns only once the other thread has left
+            drop(keep);
+            // nothing to keep awake on one thread, or when not wanted
+            assert!(KeepAwake::start(false).is_none());
+        });
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        assert!(one.install(|| KeepAwake::start(true)).is_none());
+        // outside a pool, no loop thread to leave out
+        assert!(KeepAwake::start(true).is_none());
+    }
 }
