@@ -312,13 +312,21 @@ pub(crate) fn halve(starts: &[u32], range: std::ops::Range<usize>) -> usize {
 /// A memory order with particles sorted by cell (cells of size `cell` over the particles'
 /// bounding box, z slowest, x fastest) and by id within a cell: neighbours in space become
 /// neighbours in memory. A function of the positions, radii and ids only.
-pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64) -> Vec<u32> {
-    let grid = Grid::new(p, boundaries, cell, false);
+pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, parallel: bool) -> Vec<u32> {
+    let grid = Grid::new(p, boundaries, cell, parallel);
     // one u64 per particle, (cell, id): the grid has at most 4 n + 64 < 2³² cells for any n a
-    // u32 id can count, and ids are unique, so no two keys tie
-    let mut keys: Vec<u64> = (0..p.len()).map(|i| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64).collect();
-    keys.sort_unstable();
-    keys.into_iter().map(|k| p.index_of[(k & 0xffff_ffff) as usize]).collect()
+    // u32 id can count, and ids are unique, so no two keys tie (and any sort gives one order)
+    let key = |i: usize| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64;
+    let slot = |k: u64| p.index_of[(k & 0xffff_ffff) as usize];
+    if parallel {
+        let mut keys: Vec<u64> = (0..p.len()).into_par_iter().map(key).collect();
+        keys.par_sort_unstable();
+        keys.into_par_iter().map(slot).collect()
+    } else {
+        let mut keys: Vec<u64> = (0..p.len()).map(key).collect();
+        keys.sort_unstable();
+        keys.into_iter().map(slot).collect()
+    }
 }
 
 /// The cell grid of one build.

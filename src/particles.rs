@@ -5,6 +5,7 @@
 //! everything the user sees (outputs, scripts, restart files) is in id order.
 
 use crate::math::{Quat, Vec3};
+use rayon::prelude::*;
 use std::f64::consts::PI;
 
 /// One particle's state, used to add particles and to read and write them.
@@ -148,24 +149,29 @@ impl Particles {
         (lo, hi)
     }
 
-    /// Reorder storage by `order` (new slot k holds old slot `order[k]`); ids are kept.
-    pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    /// Reorder storage by `order` (new slot k holds old slot `order[k]`); ids are kept. Each
+    /// array is gathered on rayon's threads with `parallel`.
+    pub fn permute(&mut self, order: &[u32], parallel: bool) {
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], parallel: bool) {
             let old = std::mem::take(v);
-            v.extend(order.iter().map(|&o| old[o as usize]));
+            if parallel {
+                v.par_extend(order.par_iter().map(|&o| old[o as usize]));
+            } else {
+                v.extend(order.iter().map(|&o| old[o as usize]));
+            }
         }
-        apply(&mut self.id, order);
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.force, order);
-        apply(&mut self.ang_vel, order);
-        apply(&mut self.torque, order);
-        apply(&mut self.orientation, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.species, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.inv_mass, order);
-        apply(&mut self.inv_inertia, order);
+        apply(&mut self.id, order, parallel);
+        apply(&mut self.pos, order, parallel);
+        apply(&mut self.vel, order, parallel);
+        apply(&mut self.force, order, parallel);
+        apply(&mut self.ang_vel, order, parallel);
+        apply(&mut self.torque, order, parallel);
+        apply(&mut self.orientation, order, parallel);
+        apply(&mut self.radius, order, parallel);
+        apply(&mut self.species, order, parallel);
+        apply(&mut self.mass, order, parallel);
+        apply(&mut self.inv_mass, order, parallel);
+        apply(&mut self.inv_inertia, order, parallel);
         for (slot, &id) in self.id.iter().enumerate() {
             self.index_of[id as usize] = slot as u32;
         }

@@ -215,7 +215,8 @@ impl Simulation {
     /// this happens only at fixed steps and from the state alone; springs are carried by id.
     pub fn sort_by_cell(&mut self) {
         let (_, r_max) = self.particles.radius_range();
-        let order = crate::neighbor::cell_order(&self.particles, &self.boundaries, 2.0 * r_max);
+        let parallel = self.particles.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+        let order = crate::neighbor::cell_order(&self.particles, &self.boundaries, 2.0 * r_max, parallel);
         if order.iter().enumerate().all(|(k, &o)| k == o as usize) {
             return;
         }
@@ -239,7 +240,7 @@ impl Simulation {
         for wc in lists.into_iter().flat_map(|l| l.iter_mut()) {
             wc.particle = p.id[wc.particle as usize];
         }
-        self.particles.permute(&order);
+        self.particles.permute(&order, parallel);
         if let Some(g) = &mut self.gear {
             g.permute(&order);
         }

@@ -723,7 +723,7 @@ mod tests {
         add(&mut sim, vec3(1.0 / 3.0, 0.5, 1e-7), vec3(0.0, 0.0, -1e-20), vec3(1.0, 2.0, 3.0), 0.0075, 1);
         add(&mut sim, vec3(0.9, 0.8, 0.7), Vec3::zeros(), Vec3::zeros(), 0.006, 1);
         // a reordered storage must still come out in id order
-        sim.particles.permute(&[2, 0, 1]);
+        sim.particles.permute(&[2, 0, 1], false);
         sim.time = 0.125;
         sim.steps = 1250;
         let dir = tempfile::tempdir().unwrap();
