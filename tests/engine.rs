@@ -160,6 +160,39 @@ fn the_run_loop_gives_the_same_bits_on_one_and_two_threads() {
 }
 
 #[test]
+fn the_memory_reorder_is_the_same_on_one_and_two_threads() {
+    // 4913 particles after 300 steps, reordered by hand (a run reorders from 8192 particles);
+    // with min_particles 0 the reorder runs on rayon's threads in a pool of two
+    let mut sim = settle_scene(true);
+    sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
+    sim.prepare().unwrap();
+    for _ in 0..300 {
+        sim.step();
+    }
+    let reorder = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut s = sim.clone();
+        pool.install(|| s.sort_by_cell());
+        s
+    };
+    let (a, b) = (reorder(1), reorder(2));
+    assert_ne!(a.particles.id, sim.particles.id, "the reorder must move particles");
+    assert_eq!(a.particles.id, b.particles.id);
+    assert_eq!(a.particles.index_of, b.particles.index_of);
+    assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos));
+    assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
+    assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
+    // every particle keeps its own state under its id
+    for (slot, &id) in a.particles.id.iter().enumerate() {
+        let old = sim.particles.index_of[id as usize] as usize;
+        assert_eq!(a.particles.pos[slot], sim.particles.pos[old]);
+        assert_eq!(a.particles.vel[slot], sim.particles.vel[old]);
+        assert_eq!(a.particles.radius[slot], sim.particles.radius[old]);
+        assert_eq!(a.particles.inv_mass[slot], sim.particles.inv_mass[old]);
+    }
+}
+
+#[test]
 fn prefetching_changes_no_result() {
     // the kernel that prefetches (scenes of 200000 particles and more) against the one that
     // does not, with and without friction, with the cross pairs of five force blocks
