@@ -313,7 +313,7 @@ pub(crate) fn halve(starts: &[u32], range: std::ops::Range<usize>) -> usize {
 /// bounding box, z slowest, x fastest) and by id within a cell: neighbours in space become
 /// neighbours in memory. A function of the positions, radii and ids only.
 pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, parallel: bool) -> Vec<u32> {
-    let grid = Grid::new(p, boundaries, cell, parallel);
+    let grid = Grid::new(p, boundaries, cell);
     // one u64 per particle, (cell, id): the grid has at most 4 n + 64 < 2³² cells for any n a
     // u32 id can count, and ids are unique, so no two keys tie (and any sort gives one order)
     let key = |i: usize| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64;
@@ -338,12 +338,15 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, parallel: bool) -> Grid {
-        let wider = |(lo, hi): ([f64; 3], [f64; 3]), (l, h): ([f64; 3], [f64; 3])| {
-            (std::array::from_fn(|k| lo[k].min(l[k])), std::array::from_fn(|k| hi[k].max(h[k])))
-        };
-        let none = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        let (mut lo, mut hi) = reduce(&p.pos, parallel, none, |_, x| ([x.x, x.y, x.z], [x.x, x.y, x.z]), wider);
+    fn new(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64) -> Grid {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for x in &p.pos {
+            for k in 0..3 {
+                lo[k] = lo[k].min(x[k]);
+                hi[k] = hi[k].max(x[k]);
+            }
+        }
         let mut periodic = [false; 3];
         for b in boundaries {
             periodic[b.axis] = true;
@@ -601,16 +604,15 @@ impl NeighborList {
         } else {
             self.pos_at_build.extend(p.pos.iter().map(to_f32));
         }
-        self.rounding = reduce(&p.pos, parallel, 0.0, |_, x| x.amax(), f64::max) * f32::EPSILON as f64;
-        allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin, parallel);
-        self.allow_min = reduce(&self.allow, parallel, 0.5 * self.skin, |_, &h| h, f64::min);
+        self.rounding = p.pos.iter().map(|x| x.amax()).fold(0.0, f64::max) * f32::EPSILON as f64;
+        allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin);
+        self.allow_min = self.allow.iter().copied().fold(0.5 * self.skin, f64::min);
         self.uniform = self.allow_min == 0.5 * self.skin;
         if n < 2 {
             return;
         }
-        let allow = &self.allow;
-        let q_max = reduce(&p.radius, parallel, 0.0, |i, r| r + allow[i], f64::max);
-        let grid = Grid::new(p, boundaries, 2.0 * q_max, parallel);
+        let q_max = p.radius.iter().zip(&self.allow).map(|(r, h)| r + h).fold(0.0, f64::max);
+        let grid = Grid::new(p, boundaries, 2.0 * q_max);
         let ncell = grid.n[0] * grid.n[1] * grid.n[2];
 
         // counting sort of particles into cells
@@ -669,11 +671,8 @@ impl NeighborList {
         let pairs = &mut self.pairs;
         let by_p = found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
         counting_sort(&mut self.cell_start, n, by_p, |slot, pr| pairs[slot] = pr);
-        let by_partner = |run: &mut [[u32; 2]]| run.sort_unstable_by_key(|pr| pr[1]);
-        if parallel {
-            self.pairs.par_chunk_by_mut(|a, b| a[0] == b[0]).for_each(by_partner);
-        } else {
-            self.pairs.chunk_by_mut(|a, b| a[0] == b[0]).for_each(by_partner);
+        for i in 0..n {
+            self.pairs[self.cell_start[i] as usize..self.cell_start[i + 1] as usize].sort_unstable_by_key(|pr| pr[1]);
         }
         self.index_blocks(n, force_block(n));
     }
@@ -757,9 +756,9 @@ const MEDIAN_SAMPLES: usize = 1024;
 /// shell of candidates (T11: 2400–2670 candidates a step while it drains, 1400–1700 with them,
 /// and 2–6 % off its time); otherwise, and at rest, h_max for every particle. A particle of
 /// non-finite speed gets the floor (its position fails the next check anyway).
-fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max: f64, parallel: bool) {
+fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max: f64) {
     allow.clear();
-    let v2max = reduce(&p.vel, parallel, 0.0, |_, v| v.norm_squared(), f64::max);
+    let v2max = p.vel.iter().map(|v| v.norm_squared()).fold(0.0, f64::max);
     let stride = p.len().div_ceil(MEDIAN_SAMPLES).max(1);
     sample.clear();
     sample.extend(p.vel.iter().step_by(stride).map(|v| v.norm_squared()));
@@ -774,29 +773,7 @@ fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max:
     }
     let inv = 1.0 / v2max.sqrt();
     let share = |r: f64| if r.is_nan() { ALLOW_FLOOR } else { r.clamp(ALLOW_FLOOR, 1.0) };
-    let h = |v: &Vec3| h_max * share(v.norm() * inv);
-    if parallel {
-        allow.par_extend(p.vel.par_iter().map(h));
-    } else {
-        allow.extend(p.vel.iter().map(h));
-    }
-}
-
-/// `op` over `f(i, x_i)` for every element, from `init`: on rayon's threads with `parallel`,
-/// for an `op` whose result does not depend on the grouping and order (min, max) and an `init`
-/// it leaves unchanged, so the value is the same either way.
-fn reduce<T: Sync, A: Copy + Send + Sync>(
-    xs: &[T],
-    parallel: bool,
-    init: A,
-    f: impl Fn(usize, &T) -> A + Sync,
-    op: impl Fn(A, A) -> A + Sync,
-) -> A {
-    if parallel {
-        xs.par_iter().enumerate().map(|(i, x)| f(i, x)).reduce(|| init, &op)
-    } else {
-        xs.iter().enumerate().map(|(i, x)| f(i, x)).fold(init, &op)
-    }
+    allow.extend(p.vel.iter().map(|v| h_max * share(v.norm() * inv)));
 }
 
 /// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
@@ -1010,7 +987,7 @@ mod tests {
         for i in (0..p.len()).filter(|&i| p.pos[i].y < 2.0) {
             thin.push(&ParticleData { position: p.pos[i], radius: 0.55, ..Default::default() }, 1.0, 1.0);
         }
-        assert_eq!(Grid::new(&thin, &short(), 1.2, false).n[1], 2);
+        assert_eq!(Grid::new(&thin, &short(), 1.2).n[1], 2);
         for (name, p, b) in
             [("none", &p, vec![]), ("x", &p, vec![x()]), ("xyz", &p, all()), ("short y", &thin, short())]
         {
@@ -1076,7 +1053,7 @@ mod tests {
                 flat.push(&d, 1.0, 1.0);
             }
         }
-        assert_eq!(Grid::new(&flat, &[], 1.2, false).n[2], 1);
+        assert_eq!(Grid::new(&flat, &[], 1.2).n[2], 1);
         let mut nl = NeighborList::new(0.1);
         nl.build(&flat, &[], &MinImage::default(), false);
         assert_eq!(nl.pairs, brute_force(&flat, &MinImage::default(), 1.2));

@@ -263,11 +263,13 @@ pub fn run(
     // without a before_step callback nothing can move between the drift and the force
     // evaluation, so the body and wall forces are computed in the drift's pass
     let fuse = !before;
-    // the other threads stay awake until the run returns
-    let _awake = {
+    // the other threads stay awake until the run returns, unless the output writer's thread
+    // needs a core
+    let mut keep_awake = {
         let s = sim.borrow();
-        KeepAwake::start(s.particles.len() >= s.parallel.min_particles)
+        s.particles.len() >= s.parallel.min_particles
     };
+    let mut awake: Option<KeepAwake> = None;
     let result = (|| -> Result<()> {
         loop {
             {
@@ -277,6 +279,14 @@ pub fn run(
                     return Ok(());
                 }
                 writer.write_due(&mut s)?;
+                // a run whose saves are written on the writer's thread leaves it the core
+                keep_awake &= !writer.writes_in_background();
+                if !keep_awake {
+                    awake = None;
+                } else if awake.is_none() {
+                    awake = KeepAwake::start();
+                    keep_awake = awake.is_some();
+                }
                 summary.particle_steps += s.particles.len() as f64;
                 s.integrate_before_forces_with(fuse);
             }
@@ -329,6 +339,10 @@ pub fn run(
             }
         }
     })();
+    // the steps are over: the other threads leave (and are idle when the run returns)
+    if let Some(k) = awake.take() {
+        k.finish();
+    }
     // whatever happened, leave full-step velocities behind and the outputs complete
     let synced = match sim.try_borrow_mut() {
         Ok(mut s) => {
@@ -354,9 +368,11 @@ pub fn run(
 /// end), and the woken worker joins the next pass late: over 10000 steps on two threads the
 /// pair pass took 2.19 s with the workers kept awake against 2.47–2.57 s without, the particle
 /// pass 1.69 s against 1.75–1.94 s. On every thread but the loop's, a job runs whatever work it
-/// can steal (`rayon::yield_now`) until the run ends, and yields its core to other threads (the
-/// output writer) when there is none. Only for scenes large enough for the parallel passes
-/// ([`crate::simulation::Parallelism::min_particles`]).
+/// can steal (`rayon::yield_now`) until it is stopped, yielding its core when there is none.
+/// Only for scenes large enough for the parallel passes
+/// ([`crate::simulation::Parallelism::min_particles`]), and not in a run whose saves are written
+/// on the output writer's thread: with saves every 200 steps of settle-8000 the run took
+/// 1.34–1.43 s with it against 1.26–1.32 s without, even when it paused during each save.
 struct KeepAwake {
     done: Arc<AtomicBool>,
     /// Threads inside the loop.
@@ -364,10 +380,10 @@ struct KeepAwake {
 }
 
 impl KeepAwake {
-    /// Start where the loop runs in a pool of several threads and `wanted`; stops when dropped.
-    fn start(wanted: bool) -> Option<Self> {
+    /// Start where the loop runs in a pool of several threads; stops when dropped.
+    fn start() -> Option<Self> {
         let here = rayon::current_thread_index()?;
-        if !wanted || rayon::current_num_threads() < 2 {
+        if rayon::current_num_threads() < 2 {
             return None;
         }
         let (done, live) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicUsize::new(0)));
@@ -389,13 +405,21 @@ impl KeepAwake {
     }
 }
 
-impl Drop for KeepAwake {
+impl KeepAwake {
     /// Stop, and return once every thread has left the loop: the pool is idle after a run.
-    fn drop(&mut self) {
+    fn finish(self) {
         self.done.store(true, Ordering::Release);
         while self.live.load(Ordering::Acquire) > 0 {
             std::thread::yield_now();
         }
+    }
+}
+
+impl Drop for KeepAwake {
+    /// Stop without waiting: a thread whose core the output writer has taken leaves the loop
+    /// when it runs again (waiting for it could take a scheduler's time slice).
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
     }
 }
 
@@ -407,7 +431,7 @@ mod tests {
     fn the_other_threads_run_stolen_work_while_kept_awake_and_are_free_after() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         pool.install(|| {
-            let keep = KeepAwake::start(true).expect("two threads in a pool");
+            let keep = KeepAwake::start().expect("two threads in a pool");
             let t0 = Instant::now();
             while keep.live.load(Ordering::Acquire) == 0 {
                 assert!(t0.elapsed().as_secs() < 10, "the other thread never started keeping awake");
@@ -424,14 +448,15 @@ mod tests {
                 },
                 || go.store(true, Ordering::Release),
             );
-            // dropping returns only once the other thread has left
-            drop(keep);
-            // nothing to keep awake on one thread, or when not wanted
-            assert!(KeepAwake::start(false).is_none());
+            // finishing returns only once the other thread has left
+            let live = keep.live.clone();
+            keep.finish();
+            assert_eq!(live.load(Ordering::Acquire), 0);
         });
+        // nothing to keep awake on one thread
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        assert!(one.install(|| KeepAwake::start(true)).is_none());
+        assert!(one.install(KeepAwake::start).is_none());
         // outside a pool, no loop thread to leave out
-        assert!(KeepAwake::start(true).is_none());
+        assert!(KeepAwake::start().is_none());
     }
 }

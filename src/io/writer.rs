@@ -189,6 +189,11 @@ impl OutputWriter {
         self.files_mut().resume(sim)
     }
 
+    /// Whether saves go to the worker thread (from the first one until the next sync).
+    pub fn writes_in_background(&self) -> bool {
+        self.worker.is_some()
+    }
+
     /// Whether some file will be written at `step`.
     pub fn is_due(&self, sim: &Simulation, step: u64) -> bool {
         self.enabled && sim.output.any_due(step)
@@ -760,6 +765,8 @@ mod tests {
         steps(&mut here, &mut w_here, 23);
         steps(&mut there, &mut w_there, 23);
         assert!(w_there.worker.is_some() && w_here.worker.is_none());
+        // the run loop leaves the writer a core where saves go to its thread
+        assert!(w_there.writes_in_background() && !w_here.writes_in_background());
         w_here.write_final(&mut here).unwrap();
         w_there.write_final(&mut there).unwrap();
         assert_eq!(here.output, there.output);
