@@ -371,8 +371,8 @@ pub fn run(
 /// can steal (`rayon::yield_now`) until it is stopped, yielding its core when there is none.
 /// Only for scenes large enough for the parallel passes
 /// ([`crate::simulation::Parallelism::min_particles`]), and not in a run whose saves are written
-/// on the output writer's thread: with saves every 200 steps of settle-8000 the run took
-/// 1.34–1.43 s with it against 1.26–1.32 s without, even when it paused during each save.
+/// on the output writer's thread, which needs the core: with .data and VTU saves every 200 steps
+/// of settle-8000 the run took 1.55–1.59 s with it against 1.29–1.32 s without.
 struct KeepAwake {
     done: Arc<AtomicBool>,
     /// Threads inside the loop.
@@ -403,9 +403,7 @@ impl KeepAwake {
         });
         Some(KeepAwake { done, live })
     }
-}
 
-impl KeepAwake {
     /// Stop, and return once every thread has left the loop: the pool is idle after a run.
     fn finish(self) {
         self.done.store(true, Ordering::Release);
