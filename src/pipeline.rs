@@ -174,7 +174,7 @@ impl Simulation {
         if self.integrator.split().is_none() {
             // predictor-corrector: the predictor here, the corrector after the forces
             let rotation = self.contacts.model.rotation;
-            let parallel = self.particles.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+            let parallel = self.parallel.over_particles(self.particles.len());
             self.gear.get_or_insert_with(Default::default).predict(&mut self.particles, dt, rotation, parallel);
             self.wrap_periodic();
             return;
@@ -201,7 +201,7 @@ impl Simulation {
             }
             None => {
                 let rotation = self.contacts.model.rotation;
-                let parallel = self.particles.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+                let parallel = self.parallel.over_particles(self.particles.len());
                 self.gear.get_or_insert_with(Default::default).correct(&mut self.particles, dt, rotation, parallel);
                 self.wrap_periodic();
             }
@@ -215,7 +215,7 @@ impl Simulation {
     /// this happens only at fixed steps and from the state alone; springs are carried by id.
     pub fn sort_by_cell(&mut self) {
         let (_, r_max) = self.particles.radius_range();
-        let parallel = self.particles.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+        let parallel = self.parallel.over_particles(self.particles.len());
         let order = crate::neighbor::cell_order(&self.particles, &self.boundaries, 2.0 * r_max, parallel);
         if order.iter().enumerate().all(|(k, &o)| k == o as usize) {
             return;
@@ -294,7 +294,7 @@ impl Simulation {
         let rotation = self.contacts.model.rotation;
         let p = &mut self.particles;
         let kick = |v: &mut Vec3, f: &Vec3, im: f64| *v += f * (im * h);
-        if p.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1 {
+        if self.parallel.over_particles(p.len()) {
             p.vel
                 .par_iter_mut()
                 .zip(p.force.par_iter())
@@ -442,7 +442,7 @@ impl Simulation {
                 }
             }
         }
-        let parallel = p.len() >= self.parallel.min_particles && rayon::current_num_threads() > 1;
+        let parallel = self.parallel.over_particles(p.len());
         c.neighbors.build(p, &self.boundaries, mi, parallel);
         // a particle moves less than its allowance h_i before the next build, so a static wall
         // farther than r + h_i cannot touch it; moving walls are always candidates
@@ -509,7 +509,7 @@ impl Simulation {
             inv_inertia,
         };
         let state = ParticleState { pos, vel, force, ang_vel, torque, orientation, wrapped: &mut wrapped };
-        let out = if n >= self.parallel.min_particles && rayon::current_num_threads() > 1 {
+        let out = if self.parallel.over_particles(n) {
             state
                 .chunks(CHUNK)
                 .into_par_iter()

@@ -267,7 +267,7 @@ pub fn run(
     // needs a core
     let mut keep_awake = {
         let s = sim.borrow();
-        s.particles.len() >= s.parallel.min_particles
+        s.parallel.over_particles(s.particles.len())
     };
     let mut awake: Option<KeepAwake> = None;
     let result = (|| -> Result<()> {

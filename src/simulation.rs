@@ -143,6 +143,14 @@ pub struct Parallelism {
     pub prefetch_from: usize,
 }
 
+impl Parallelism {
+    /// Whether a pass over `n` particles runs on rayon's threads: there are several, and at
+    /// least [`Parallelism::min_particles`] particles.
+    pub fn over_particles(&self, n: usize) -> bool {
+        n >= self.min_particles && rayon::current_num_threads() > 1
+    }
+}
+
 impl Default for Parallelism {
     /// Measured on 2 cores (settle-N, force blocks balanced by pairs): threads lose at 4096
     /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching took 5–8 % off
