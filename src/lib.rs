@@ -33,6 +33,7 @@ pub mod io;
 pub mod math;
 pub mod neighbor;
 pub mod observables;
+pub mod parallel;
 pub mod particles;
 pub mod pipeline;
 pub mod run;

@@ -20,6 +20,7 @@
 
 use crate::boundary::{MinImage, PeriodicBoundary};
 use crate::math::Vec3;
+use crate::parallel;
 use crate::particles::Particles;
 use rayon::prelude::*;
 
@@ -297,23 +298,11 @@ pub fn displacement2(x: &Vec3, x0: &[f32; 3], wrapped: bool, mi: &MinImage) -> f
     d.norm_squared()
 }
 
-/// Where to cut the blocks `range` (two or more; pairs from `starts`) so that both sides hold
-/// about half the pairs, each side at least one block. Only who computes a block depends on it,
-/// never a result.
-pub(crate) fn halve(starts: &[u32], range: std::ops::Range<usize>) -> usize {
-    let (lo, hi) = (range.start + 1, range.end - 1);
-    let half = (starts[range.start] as i64 + starts[range.end] as i64) / 2;
-    let off = |k: usize| (starts[k] as i64 - half).abs();
-    // the first cut with at least half the pairs before it, or the one before if that is closer
-    let k = (lo + starts[lo..=hi].partition_point(|&s| (s as i64) < half)).min(hi);
-    if k > lo && off(k - 1) < off(k) { k - 1 } else { k }
-}
-
 /// A memory order with particles sorted by cell (cells of size `cell` over the particles'
 /// bounding box, z slowest, x fastest) and by id within a cell: neighbours in space become
 /// neighbours in memory. A function of the positions, radii and ids only.
 pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, parallel: bool) -> Vec<u32> {
-    let grid = Grid::new(p, boundaries, cell);
+    let grid = Grid::new(bounds(p), p.len(), boundaries, cell);
     // one u64 per particle, (cell, id): the grid has at most 4 n + 64 < 2³² cells for any n a
     // u32 id can count, and ids are unique, so no two keys tie (and any sort gives one order)
     let key = |i: usize| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64;
@@ -329,6 +318,58 @@ pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, par
     }
 }
 
+/// Particles per task of a build's passes over the particles.
+const PASS_CHUNK: usize = 4096;
+
+/// What a build reads off the particles in one pass: the largest |x|∞ (for the rounding of the
+/// stored positions), the largest |v|² and radius, and the bounding box; maxima and minima as
+/// `f64::max` and `min` take them (NaN left out), so the same in any grouping.
+#[derive(Clone, Copy)]
+struct Scan {
+    amax: f64,
+    v2max: f64,
+    r_max: f64,
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl Scan {
+    const EMPTY: Scan = Scan { amax: 0.0, v2max: 0.0, r_max: 0.0, lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3] };
+
+    /// The box widened to hold x.
+    fn widen(&mut self, x: &Vec3) {
+        for k in 0..3 {
+            self.lo[k] = self.lo[k].min(x[k]);
+            self.hi[k] = self.hi[k].max(x[k]);
+        }
+    }
+
+    /// A particle at x with velocity v and radius r.
+    fn add(&mut self, x: &Vec3, v: &Vec3, r: f64) {
+        self.amax = self.amax.max(x.amax());
+        self.v2max = self.v2max.max(v.norm_squared());
+        self.r_max = self.r_max.max(r);
+        self.widen(x);
+    }
+
+    fn merge(a: Scan, b: Scan) -> Scan {
+        Scan {
+            amax: a.amax.max(b.amax),
+            v2max: a.v2max.max(b.v2max),
+            r_max: a.r_max.max(b.r_max),
+            lo: std::array::from_fn(|k| a.lo[k].min(b.lo[k])),
+            hi: std::array::from_fn(|k| a.hi[k].max(b.hi[k])),
+        }
+    }
+}
+
+/// The particles' bounding box (lo, hi).
+fn bounds(p: &Particles) -> ([f64; 3], [f64; 3]) {
+    let mut scan = Scan::EMPTY;
+    p.pos.iter().for_each(|x| scan.widen(x));
+    (scan.lo, scan.hi)
+}
+
 /// The cell grid of one build.
 struct Grid {
     lo: [f64; 3],
@@ -338,22 +379,16 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64) -> Grid {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for x in &p.pos {
-            for k in 0..3 {
-                lo[k] = lo[k].min(x[k]);
-                hi[k] = hi[k].max(x[k]);
-            }
-        }
+    /// The grid over the box `(lo, hi)` of `n` particles (periodic axes: their intervals), of
+    /// cells no smaller than `cell`, and at most 4 n + 64 of them.
+    fn new((mut lo, mut hi): ([f64; 3], [f64; 3]), n: usize, boundaries: &[PeriodicBoundary], cell: f64) -> Grid {
         let mut periodic = [false; 3];
         for b in boundaries {
             periodic[b.axis] = true;
             lo[b.axis] = b.lo;
             hi[b.axis] = b.hi;
         }
-        let max_cells = 4 * p.len() + 64;
+        let max_cells = 4 * n + 64;
         let mut cell = cell;
         loop {
             let mut n = [1usize; 3];
@@ -597,22 +632,34 @@ impl NeighborList {
         self.valid = true;
         self.parallel = parallel;
         self.drift = 0.0;
+        // one pass: the positions stored for the displacement check, and what the grid and the
+        // allowances need
         let to_f32 = |x: &Vec3| [x.x as f32, x.y as f32, x.z as f32];
         self.pos_at_build.clear();
-        if parallel {
-            self.pos_at_build.par_extend(p.pos.par_iter().map(to_f32));
-        } else {
-            self.pos_at_build.extend(p.pos.iter().map(to_f32));
-        }
-        self.rounding = p.pos.iter().map(|x| x.amax()).fold(0.0, f64::max) * f32::EPSILON as f64;
-        allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin);
-        self.allow_min = self.allow.iter().copied().fold(0.5 * self.skin, f64::min);
+        self.pos_at_build.resize(n, [0.0; 3]);
+        let scan = parallel::chunks(
+            &mut self.pos_at_build,
+            PASS_CHUNK,
+            parallel,
+            &|first, part| {
+                let mut scan = Scan::EMPTY;
+                for (i, stored) in (first..).zip(part) {
+                    *stored = to_f32(&p.pos[i]);
+                    scan.add(&p.pos[i], &p.vel[i], p.radius[i]);
+                }
+                scan
+            },
+            &Scan::merge,
+        );
+        self.rounding = scan.amax * f32::EPSILON as f64;
+        let (allow_min, q_max) =
+            allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin, &scan, parallel);
+        self.allow_min = allow_min;
         self.uniform = self.allow_min == 0.5 * self.skin;
         if n < 2 {
             return;
         }
-        let q_max = p.radius.iter().zip(&self.allow).map(|(r, h)| r + h).fold(0.0, f64::max);
-        let grid = Grid::new(p, boundaries, 2.0 * q_max);
+        let grid = Grid::new((scan.lo, scan.hi), n, boundaries, 2.0 * q_max);
         let ncell = grid.n[0] * grid.n[1] * grid.n[2];
 
         // counting sort of particles into cells
@@ -624,9 +671,10 @@ impl NeighborList {
         }
         self.sorted.clear();
         self.sorted.resize(n, 0);
-        let sorted = &mut self.sorted;
-        let by_cell = self.cell_of.iter().enumerate().map(|(i, &c)| (c as usize, i as u32));
-        counting_sort(&mut self.cell_start, ncell, by_cell, |slot, i| sorted[slot] = i);
+        let parts = if parallel { rayon::current_num_threads() } else { 1 };
+        let cell_of = &self.cell_of;
+        let by_cell = || cell_of.iter().enumerate().map(|(i, &c)| (c as usize, i as u32));
+        counting_sort(&mut self.cell_start, ncell, &by_cell, &mut self.sorted, parts, None);
 
         // every pair once, from the half stencil on rows of cells sorted by x (all neighbours
         // when a short periodic axis makes −1 and +1 the same cell), in tasks of about equal
@@ -668,12 +716,9 @@ impl NeighborList {
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
         self.pairs.resize(found.iter().map(|b| b.pairs.len()).sum(), [0, 0]);
-        let pairs = &mut self.pairs;
-        let by_p = found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
-        counting_sort(&mut self.cell_start, n, by_p, |slot, pr| pairs[slot] = pr);
-        for i in 0..n {
-            self.pairs[self.cell_start[i] as usize..self.cell_start[i + 1] as usize].sort_unstable_by_key(|pr| pr[1]);
-        }
+        let by_p = || found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
+        let by_partner: fn(&mut [[u32; 2]]) = |run| run.sort_unstable_by_key(|pr| pr[1]);
+        counting_sort(&mut self.cell_start, n, &by_p, &mut self.pairs, parts, Some(by_partner));
         self.index_blocks(n, force_block(n));
     }
 
@@ -731,8 +776,7 @@ impl NeighborList {
                 .extend(own.filter(|&k| pairs[k][1] as usize >= end).map(|k| (pairs[k][1] as usize / block, k as u32)));
         }
         self.cross.resize(found.len(), 0);
-        let cross = &mut self.cross;
-        counting_sort(&mut self.cross_start, blocks, found.iter().copied(), |slot, k| cross[slot] = k);
+        counting_sort(&mut self.cross_start, blocks, &|| found.iter().copied(), &mut self.cross, 1, None);
         self.cross_found = found;
     }
 }
@@ -756,9 +800,16 @@ const MEDIAN_SAMPLES: usize = 1024;
 /// shell of candidates (T11: 2400–2670 candidates a step while it drains, 1400–1700 with them,
 /// and 2–6 % off its time); otherwise, and at rest, h_max for every particle. A particle of
 /// non-finite speed gets the floor (its position fails the next check anyway).
-fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max: f64) {
+fn allowances(
+    allow: &mut Vec<f64>,
+    sample: &mut Vec<f64>,
+    p: &Particles,
+    h_max: f64,
+    scan: &Scan,
+    parallel: bool,
+) -> (f64, f64) {
     allow.clear();
-    let v2max = p.vel.iter().map(|v| v.norm_squared()).fold(0.0, f64::max);
+    let v2max = scan.v2max;
     let stride = p.len().div_ceil(MEDIAN_SAMPLES).max(1);
     sample.clear();
     sample.extend(p.vel.iter().step_by(stride).map(|v| v.norm_squared()));
@@ -769,11 +820,28 @@ fn allowances(allow: &mut Vec<f64>, sample: &mut Vec<f64>, p: &Particles, h_max:
     };
     if !skewed {
         allow.resize(p.len(), h_max);
-        return;
+        // max(r_i + h) is r_max + h: rounding keeps the order
+        return (h_max, scan.r_max + h_max);
     }
     let inv = 1.0 / v2max.sqrt();
     let share = |r: f64| if r.is_nan() { ALLOW_FLOOR } else { r.clamp(ALLOW_FLOOR, 1.0) };
-    allow.extend(p.vel.iter().map(|v| h_max * share(v.norm() * inv)));
+    allow.resize(p.len(), 0.0);
+    // each allowance, and the smallest and the largest r + h
+    parallel::chunks(
+        allow,
+        PASS_CHUNK,
+        parallel,
+        &|first, part| {
+            let (mut lo, mut q) = (h_max, 0.0f64);
+            for (i, h) in (first..).zip(part) {
+                *h = h_max * share(p.vel[i].norm() * inv);
+                lo = lo.min(*h);
+                q = q.max(p.radius[i] + *h);
+            }
+            (lo, q)
+        },
+        &|a, b| (a.0.min(b.0), a.1.max(b.1)),
+    )
 }
 
 /// Sort each row of `rows`-cell rows of the cell-sorted particles `sorted` (rows start at
@@ -830,32 +898,82 @@ fn sort_rows(
     parts.into_par_iter().for_each(|(t, a, b, buf)| task(bounds[t]..bounds[t + 1], row_start(bounds[t]), a, b, buf));
 }
 
-/// A stable counting sort of `items` (bucket, item) into `buckets` buckets: `starts` becomes the
-/// bucket starts (`buckets + 1` entries, the last the total) and `place(slot, item)` puts each
-/// item at its slot. No scratch array: the starts serve as the cursors, from each bucket's end.
-fn counting_sort<T>(
+/// A stable counting sort of the items `items()` yields, (bucket, item), into `out` (as long as
+/// there are items): `starts` becomes the bucket starts (`buckets + 1` entries, the last the
+/// total), and `each(run)` is called on every bucket's run of items if given. The buckets are
+/// cut into `parts` ranges that run side by side: each part reads every item and places those
+/// of its buckets, so the order is the same for any number of parts.
+fn counting_sort<T: Copy + Send + Sync, I: Iterator<Item = (usize, T)>>(
     starts: &mut Vec<u32>,
     buckets: usize,
-    items: impl DoubleEndedIterator<Item = (usize, T)> + Clone,
-    mut place: impl FnMut(usize, T),
+    items: &(impl Fn() -> I + Sync),
+    out: &mut [T],
+    parts: usize,
+    each: Option<fn(&mut [T])>,
 ) {
     starts.clear();
     starts.resize(buckets + 1, 0);
-    for (b, _) in items.clone() {
-        starts[b + 1] += 1;
-    }
+    let parts = parts.clamp(1, buckets.max(1));
+    let edge = |k: usize| k * buckets / parts;
+    // each part counts the items of its buckets, bucket b's into starts[b + 1]
+    let count = |s: &mut [u32], k: usize| {
+        let lo = edge(k);
+        for (b, _) in items() {
+            if let Some(c) = s.get_mut(b.wrapping_sub(lo)) {
+                *c += 1;
+            }
+        }
+    };
+    parallel::split_reduce(
+        &mut starts[1..],
+        0..parts,
+        parts > 1,
+        &|s, r| {
+            let mid = parallel::middle(r.clone());
+            let (a, b) = s.split_at_mut(edge(mid) - edge(r.start));
+            (mid, a, b)
+        },
+        &count,
+        &|(), ()| (),
+    );
     for b in 0..buckets {
         starts[b + 1] += starts[b];
     }
-    let total = starts[buckets];
-    // the last item first, each bucket filled from its end: the items keep their order
-    for (b, item) in items.rev() {
-        starts[b + 1] -= 1;
-        place(starts[b + 1] as usize, item);
-    }
-    // starts[b + 1] is bucket b's start now
-    starts.copy_within(1..=buckets, 0);
-    starts[buckets] = total;
+    // each part places its items at its buckets' cursors (starts[b], which end at bucket b's end)
+    let place = |(s, out): (&mut [u32], &mut [T]), k: usize| {
+        let (lo, base) = (edge(k), s.first().map_or(0, |&c| c as usize));
+        for (b, item) in items() {
+            if let Some(c) = s.get_mut(b.wrapping_sub(lo)) {
+                out[*c as usize - base] = item;
+                *c += 1;
+            }
+        }
+        if let Some(each) = each {
+            let mut at = 0;
+            for &end in s.iter() {
+                each(&mut out[at..end as usize - base]);
+                at = end as usize - base;
+            }
+        }
+    };
+    parallel::split_reduce(
+        (&mut starts[..buckets], out),
+        0..parts,
+        parts > 1,
+        &|(s, out), r| {
+            let mid = parallel::middle(r.clone());
+            let (a, b) = s.split_at_mut(edge(mid) - edge(r.start));
+            // a part's items start at its first bucket's cursor
+            let at = b[0] as usize - a[0] as usize;
+            let (oa, ob) = out.split_at_mut(at);
+            (mid, (a, oa), (b, ob))
+        },
+        &place,
+        &|(), ()| (),
+    );
+    // starts[b] is bucket b's end now: shift to the starts (the last stays the total)
+    starts.copy_within(0..buckets, 1);
+    starts[0] = 0;
 }
 
 #[cfg(test)]
@@ -955,17 +1073,41 @@ mod tests {
     }
 
     #[test]
-    fn blocks_are_cut_where_the_pairs_halve() {
+    fn force_blocks_grow_with_the_scene() {
         assert_eq!((force_block(1), force_block(8000), force_block(1 << 20)), (1024, 1024, FORCE_BLOCK));
-        // pairs per block 10, 0, 0, 30, 5, 5: half of the 50 pairs lies after block 3
-        let starts = [0, 10, 10, 10, 40, 45, 50];
-        assert_eq!(halve(&starts, 0..6), 4);
-        // each side keeps a block, however the pairs lie
-        assert_eq!(halve(&[0, 0, 100], 0..2), 1);
-        assert_eq!(halve(&[0, 100, 100, 100], 0..3), 1);
-        assert_eq!(halve(&[0, 0, 0, 100], 0..3), 2);
-        // a sub-range: blocks 3..6 hold 30, 5, 5
-        assert_eq!(halve(&starts, 3..6), 4);
+    }
+
+    #[test]
+    fn the_counting_sort_is_stable_and_the_same_in_any_number_of_parts() {
+        // (bucket, item) with repeated buckets, empty buckets and items out of order
+        let mut state = 7u64;
+        let items: Vec<(usize, [u32; 2])> = (0..5000)
+            .map(|k| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 33) as usize % 300, [k, (state >> 40) as u32 % 50])
+            })
+            .collect();
+        let mut want = items.clone();
+        want.sort_by_key(|&(b, it)| (b, it[1]));
+        let want: Vec<[u32; 2]> = want.into_iter().map(|(_, it)| it).collect();
+        let by_second: fn(&mut [[u32; 2]]) = |run| run.sort_by_key(|it| it[1]);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        for (buckets, parts) in [(300, 1), (300, 2), (300, 3), (300, 7), (1000, 3)] {
+            let (mut starts, mut out) = (Vec::new(), vec![[0, 0]; items.len()]);
+            pool.install(|| {
+                counting_sort(&mut starts, buckets, &|| items.iter().copied(), &mut out, parts, Some(by_second))
+            });
+            assert_eq!(out, want, "{parts} parts");
+            assert_eq!(starts.len(), buckets + 1);
+            for b in 0..buckets {
+                let n = items.iter().filter(|it| it.0 == b).count();
+                assert_eq!((starts[b + 1] - starts[b]) as usize, n, "bucket {b}, {parts} parts");
+            }
+        }
+        // no items, no buckets
+        let mut starts = Vec::new();
+        counting_sort(&mut starts, 0, &|| std::iter::empty::<(usize, u32)>(), &mut [], 2, None);
+        assert_eq!(starts, [0]);
     }
 
     #[test]
@@ -987,7 +1129,7 @@ mod tests {
         for i in (0..p.len()).filter(|&i| p.pos[i].y < 2.0) {
             thin.push(&ParticleData { position: p.pos[i], radius: 0.55, ..Default::default() }, 1.0, 1.0);
         }
-        assert_eq!(Grid::new(&thin, &short(), 1.2).n[1], 2);
+        assert_eq!(Grid::new(bounds(&thin), thin.len(), &short(), 1.2).n[1], 2);
         for (name, p, b) in
             [("none", &p, vec![]), ("x", &p, vec![x()]), ("xyz", &p, all()), ("short y", &thin, short())]
         {
@@ -1053,7 +1195,7 @@ mod tests {
                 flat.push(&d, 1.0, 1.0);
             }
         }
-        assert_eq!(Grid::new(&flat, &[], 1.2).n[2], 1);
+        assert_eq!(Grid::new(bounds(&flat), flat.len(), &[], 1.2).n[2], 1);
         let mut nl = NeighborList::new(0.1);
         nl.build(&flat, &[], &MinImage::default(), false);
         assert_eq!(nl.pairs, brute_force(&flat, &MinImage::default(), 1.2));

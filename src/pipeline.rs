@@ -28,6 +28,7 @@ use crate::boundary::MinImage;
 use crate::contact::{History, friction, normal};
 use crate::error::Result;
 use crate::math::{Quat, Vec3};
+use crate::parallel;
 use crate::simulation::{Model, Simulation, WallContact};
 use crate::species::ContactParams;
 use crate::walls::{Wall, WithDistance};
@@ -510,12 +511,19 @@ impl Simulation {
         };
         let state = ParticleState { pos, vel, force, ang_vel, torque, orientation, wrapped: &mut wrapped };
         let out = if self.parallel.over_particles(n) {
-            state
-                .chunks(CHUNK)
-                .into_par_iter()
-                .enumerate()
-                .map(|(ci, st)| ctx.run::<FRICTION, PERIODIC>(ci * CHUNK, st))
-                .reduce(PassOut::default, PassOut::merge)
+            // halves of whole chunks, down to single chunks
+            parallel::split_reduce(
+                state,
+                0..n.div_ceil(CHUNK),
+                true,
+                &|st, r| {
+                    let mid = parallel::middle(r.clone());
+                    let (a, b) = st.split_at((mid - r.start) * CHUNK);
+                    (mid, a, b)
+                },
+                &|st, c| ctx.run::<FRICTION, PERIODIC>(c * CHUNK, st),
+                &PassOut::merge,
+            )
         } else {
             ctx.run::<FRICTION, PERIODIC>(0, state)
         };
@@ -657,11 +665,19 @@ impl Simulation {
         };
         let size = nb.block;
         if parallel {
-            force
-                .par_chunks_mut(size)
-                .zip(torque.par_chunks_mut(size))
-                .enumerate()
-                .for_each(|(t, (f, tq))| cross(t, f, tq));
+            parallel::split_reduce(
+                (force, torque),
+                0..n.div_ceil(size),
+                true,
+                &|(f, tq), r| {
+                    let mid = parallel::middle(r.clone());
+                    let k = (mid - r.start) * size;
+                    let ((fa, fb), (ta, tb)) = (f.split_at_mut(k), tq.split_at_mut(k));
+                    (mid, (fa, ta), (fb, tb))
+                },
+                &|(f, tq), t| cross(t, f, tq),
+                &|(), ()| (),
+            );
         } else {
             for (t, (f, tq)) in force.chunks_mut(size).zip(torque.chunks_mut(size)).enumerate() {
                 cross(t, f, tq);
@@ -681,8 +697,8 @@ struct Block<'a> {
 }
 
 impl<'a> Block<'a> {
-    /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), splitting in halves
-    /// of about equal numbers of pairs that run in parallel (with `parallel`) or one after the
+    /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), cut in halves of
+    /// about equal numbers of pairs that run side by side (with `parallel`) or one after the
     /// other.
     fn for_each(
         self,
@@ -692,22 +708,13 @@ impl<'a> Block<'a> {
         parallel: bool,
         f: &(impl Fn(Block) + Sync),
     ) {
-        if range.len() <= 1 {
-            f(self);
-            return;
-        }
-        let mid = crate::neighbor::halve(starts, range.clone());
-        let particles = (mid * size - self.first).min(self.force.len());
-        let (left, right) = self.split(particles, (starts[mid] - starts[range.start]) as usize);
-        if parallel {
-            rayon::join(
-                || left.for_each(range.start..mid, size, starts, true, f),
-                || right.for_each(mid..range.end, size, starts, true, f),
-            );
-        } else {
-            left.for_each(range.start..mid, size, starts, false, f);
-            right.for_each(mid..range.end, size, starts, false, f);
-        }
+        let split = |b: Block<'a>, r: std::ops::Range<usize>| {
+            let mid = parallel::halve(starts, r.clone());
+            let particles = (mid * size - b.first).min(b.force.len());
+            let (left, right) = b.split(particles, (starts[mid] - starts[r.start]) as usize);
+            (mid, left, right)
+        };
+        parallel::split_reduce(self, range, parallel, &split, &|b, _| f(b), &|(), ()| ());
     }
 
     /// Split after `particles` particles and `pairs` pairs.
@@ -1103,19 +1110,6 @@ impl<'a> ParticleState<'a> {
             ParticleState { pos: a, vel: va, force: fa, ang_vel: wa, torque: ta, orientation: qa, wrapped: ra },
             ParticleState { pos: b, vel: vb, force: fb, ang_vel: wb, torque: tb, orientation: qb, wrapped: rb },
         )
-    }
-
-    /// Split into chunks of `size` particles.
-    fn chunks(self, size: usize) -> Vec<ParticleState<'a>> {
-        let mut out = Vec::new();
-        let mut rest = self;
-        while rest.pos.len() > size {
-            let (a, b) = rest.split_at(size);
-            out.push(a);
-            rest = b;
-        }
-        out.push(rest);
-        out
     }
 }
 
