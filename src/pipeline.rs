@@ -455,7 +455,7 @@ impl Simulation {
             |w, parallel, allow, list| walls[w].near_particles(&p.pos, &p.radius, allow, parallel, list),
         );
         let np = c.neighbors.pairs.len();
-        c.pair_force.clear();
+        // read only where touching: the old values may stay
         c.pair_force.resize(np, Vec3::zeros());
         c.pair_touch.clear();
         c.pair_touch.resize(np, false);
@@ -650,9 +650,11 @@ impl Simulation {
             return;
         }
         let (pf, pt, tq) = (&c.pair_force, &c.pair_touch, &c.pair_torque);
-        let cross = |t: usize, force: &mut [Vec3], torque: &mut [Vec3]| {
-            let first = t * nb.block;
-            for &k in &nb.cross[nb.cross_start[t] as usize..nb.cross_start[t + 1] as usize] {
+        // the cross pairs that reach blocks `range`, whose particles `force` and `torque` hold
+        let cross = |range: std::ops::Range<usize>, force: &mut [Vec3], torque: &mut [Vec3]| {
+            let first = range.start * nb.block;
+            let (from, to) = (nb.cross_start[range.start] as usize, nb.cross_start[range.end] as usize);
+            for &k in &nb.cross[from..to] {
                 let k = k as usize;
                 if pt[k] {
                     let i = nb.pairs[k][1] as usize - first;
@@ -663,26 +665,22 @@ impl Simulation {
                 }
             }
         };
-        let size = nb.block;
-        if parallel {
-            parallel::split_reduce(
-                (force, torque),
-                0..n.div_ceil(size),
-                true,
-                &|(f, tq), r| {
-                    let mid = parallel::middle(r.clone());
-                    let k = (mid - r.start) * size;
-                    let ((fa, fb), (ta, tb)) = (f.split_at_mut(k), tq.split_at_mut(k));
-                    (mid, (fa, ta), (fb, tb))
-                },
-                &|(f, tq), t| cross(t, f, tq),
-                &|(), ()| (),
-            );
-        } else {
-            for (t, (f, tq)) in force.chunks_mut(size).zip(torque.chunks_mut(size)).enumerate() {
-                cross(t, f, tq);
-            }
-        }
+        // little work a pair: one run of blocks a thread
+        let parts = if parallel { rayon::current_num_threads().min(blocks) } else { 1 };
+        let edge = |k: usize| k * blocks / parts;
+        parallel::split_reduce(
+            (force, torque),
+            0..parts,
+            parallel,
+            &|(f, tq), r| {
+                let mid = parallel::middle(r.clone());
+                let at = (edge(mid) - edge(r.start)) * nb.block;
+                let ((fa, fb), (ta, tb)) = (f.split_at_mut(at), tq.split_at_mut(at));
+                (mid, (fa, ta), (fb, tb))
+            },
+            &|(f, tq), k| cross(edge(k)..edge(k + 1), f, tq),
+            &|(), ()| (),
+        );
     }
 }
 
