@@ -572,26 +572,20 @@ impl NeighborList {
             return f64::INFINITY;
         }
         let wrapped = |i: usize| self.wrapped.get(i).copied().unwrap_or(true);
-        let d2 = |(i, (x, x0)): (usize, (&Vec3, &[f32; 3]))| displacement2(x, x0, wrapped(i), mi);
+        let d2 = |i: usize| displacement2(&p.pos[i], &self.pos_at_build[i], wrapped(i), mi);
         // the largest, or NaN if any is: the same in any order
         let larger = |m: f64, d: f64| if d > m || d.is_nan() { d } else { m };
+        let largest = |f: &(dyn Fn(usize) -> f64 + Sync)| {
+            parallel::ranges(p.len(), PASS_CHUNK, self.parallel, &|r| r.map(f).fold(0.0, larger), &larger)
+        };
         if self.uniform {
-            return if self.parallel {
-                p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(d2).reduce(|| 0.0, larger)
-            } else {
-                p.pos.iter().zip(&self.pos_at_build).enumerate().map(d2).fold(0.0, larger)
-            };
+            return largest(&d2);
         }
         // each particle's displacement beyond the smallest allowance's share of its own,
         // |Δx_i| − (h_i − h_min): the list is stale once one exceeds h_min, and a drift of s per
         // particle raises the largest by at most s
         let (allow, h_min) = (&self.allow[..p.len()], self.allow_min);
-        let excess = |(i, x): (usize, (&Vec3, &[f32; 3]))| d2((i, x)).sqrt() - (allow[i] - h_min);
-        let e = if self.parallel {
-            p.pos.par_iter().zip(&self.pos_at_build).enumerate().map(excess).reduce(|| 0.0, larger)
-        } else {
-            p.pos.iter().zip(&self.pos_at_build).enumerate().map(excess).fold(0.0, larger)
-        };
+        let e = largest(&|i| d2(i).sqrt() - (allow[i] - h_min));
         e * e
     }
 
@@ -664,11 +658,13 @@ impl NeighborList {
 
         // counting sort of particles into cells
         self.cell_of.clear();
-        if parallel {
-            self.cell_of.par_extend(p.pos.par_iter().map(|x| grid.cell(x) as u32));
-        } else {
-            self.cell_of.extend(p.pos.iter().map(|x| grid.cell(x) as u32));
-        }
+        self.cell_of.resize(n, 0);
+        let cells = |first: usize, part: &mut [u32]| {
+            for (i, c) in (first..).zip(part) {
+                *c = grid.cell(&p.pos[i]) as u32;
+            }
+        };
+        parallel::chunks(&mut self.cell_of, PASS_CHUNK, parallel, &cells, &|(), ()| ());
         self.sorted.clear();
         self.sorted.resize(n, 0);
         let parts = if parallel { rayon::current_num_threads() } else { 1 };
@@ -708,11 +704,8 @@ impl NeighborList {
             p,
             mi,
         };
-        if parallel {
-            self.search.par_iter_mut().enumerate().for_each(|(k, buf)| search.run(bounds[k]..bounds[k + 1], buf));
-        } else {
-            search.run(0..units, &mut self.search[0]);
-        }
+        let run = |k: usize, buf: &mut [SearchBuf]| search.run(bounds[k]..bounds[k + 1], &mut buf[0]);
+        parallel::chunks(&mut self.search[..tasks], 1, parallel, &run, &|(), ()| ());
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
         self.pairs.resize(found.iter().map(|b| b.pairs.len()).sum(), [0, 0]);
@@ -895,7 +888,11 @@ fn sort_rows(
         parts.push((t, a, b, buf));
         (ids, xs) = (rest, rest_x);
     }
-    parts.into_par_iter().for_each(|(t, a, b, buf)| task(bounds[t]..bounds[t + 1], row_start(bounds[t]), a, b, buf));
+    let run = |_, part: &mut [(usize, &mut [u32], &mut [f64], &mut SearchBuf)]| {
+        let (t, a, b, buf) = &mut part[0];
+        task(bounds[*t]..bounds[*t + 1], row_start(bounds[*t]), a, b, buf);
+    };
+    parallel::chunks(&mut parts, 1, true, &run, &|(), ()| ());
 }
 
 /// A stable counting sort of the items `items()` yields, (bucket, item), into `out` (as long as

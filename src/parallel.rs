@@ -84,6 +84,19 @@ pub fn chunks<T: Send, R: Send>(
     )
 }
 
+/// `leaf(range)` on the ranges of `chunk` indices of 0..n, side by side with `parallel`,
+/// merged pairwise by [`split_reduce`] (a pass that only reads).
+pub fn ranges<R: Send>(
+    n: usize,
+    chunk: usize,
+    parallel: bool,
+    leaf: &(impl Fn(Range<usize>) -> R + Sync),
+    merge: &(impl Fn(R, R) -> R + Sync),
+) -> R {
+    let cut = |(), r: Range<usize>| (middle(r), (), ());
+    split_reduce((), 0..n.div_ceil(chunk), parallel, &cut, &|(), u| leaf(u * chunk..(u * chunk + chunk).min(n)), merge)
+}
+
 /// Units `range` cut in the middle (for parts of equal units).
 pub fn middle(range: Range<usize>) -> usize {
     range.start + range.len() / 2
@@ -123,6 +136,12 @@ mod tests {
             assert!(xs.iter().enumerate().all(|(i, &x)| x == i as u64 + 1), "each element once");
         }
         assert_eq!(chunks(&mut [0u8; 0], 64, false, &|_, s| s.len(), &|a, b| a + b), 0);
+        // ranges of 0..1000: the same sum, each index once
+        for parallel in [false, true] {
+            let sum = two.install(|| ranges(1000, 64, parallel, &|r| r.sum::<usize>(), &|a, b| a + b));
+            assert_eq!(sum, 999 * 1000 / 2);
+        }
+        assert_eq!(ranges(0, 64, true, &|r| r.len(), &|a, b| a + b), 0);
     }
 
     #[test]
