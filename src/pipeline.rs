@@ -665,7 +665,7 @@ impl Simulation {
                 }
             }
         };
-        // little work a pair: one run of blocks a thread
+        // a cross pair is one addition: one run of blocks a thread, not a join a block
         let parts = if parallel { rayon::current_num_threads().min(blocks) } else { 1 };
         let edge = |k: usize| k * blocks / parts;
         parallel::split_reduce(
