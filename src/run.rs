@@ -368,7 +368,8 @@ pub fn run(
 /// end), and the woken worker joins the next pass late: over 10000 steps on two threads the
 /// pair pass took 2.19 s with the workers kept awake against 2.47–2.57 s without, the particle
 /// pass 1.69 s against 1.75–1.94 s. On every thread but the loop's, a job runs whatever work it
-/// can steal (`rayon::yield_now`) until it is stopped, yielding its core when there is none.
+/// can steal (`rayon::yield_now`) until it is stopped, yielding its core when there is none
+/// (inside a pass, [`crate::parallel::join`] keeps the waiting side awake the same way).
 /// Only for scenes large enough for the parallel passes
 /// ([`crate::simulation::Parallelism::min_particles`]), and not in a run whose saves are written
 /// on the output writer's thread, which needs the core: with .data and VTU saves every 200 steps
