@@ -318,6 +318,13 @@ pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, par
     }
 }
 
+/// The largest f(i) over 0..n, or NaN if any is (the same in any order), on rayon's threads
+/// with `parallel`.
+fn largest(n: usize, parallel: bool, f: impl Fn(usize) -> f64 + Sync) -> f64 {
+    let larger = |m: f64, d: f64| if d > m || d.is_nan() { d } else { m };
+    parallel::ranges(n, PASS_CHUNK, parallel, &|r| r.map(&f).fold(0.0, larger), &larger)
+}
+
 /// Particles per task of a build's passes over the particles.
 const PASS_CHUNK: usize = 4096;
 
@@ -573,19 +580,14 @@ impl NeighborList {
         }
         let wrapped = |i: usize| self.wrapped.get(i).copied().unwrap_or(true);
         let d2 = |i: usize| displacement2(&p.pos[i], &self.pos_at_build[i], wrapped(i), mi);
-        // the largest, or NaN if any is: the same in any order
-        let larger = |m: f64, d: f64| if d > m || d.is_nan() { d } else { m };
-        let largest = |f: &(dyn Fn(usize) -> f64 + Sync)| {
-            parallel::ranges(p.len(), PASS_CHUNK, self.parallel, &|r| r.map(f).fold(0.0, larger), &larger)
-        };
         if self.uniform {
-            return largest(&d2);
+            return largest(p.len(), self.parallel, d2);
         }
         // each particle's displacement beyond the smallest allowance's share of its own,
         // |Δx_i| − (h_i − h_min): the list is stale once one exceeds h_min, and a drift of s per
         // particle raises the largest by at most s
         let (allow, h_min) = (&self.allow[..p.len()], self.allow_min);
-        let e = largest(&|i| d2(i).sqrt() - (allow[i] - h_min));
+        let e = largest(p.len(), self.parallel, |i| d2(i).sqrt() - (allow[i] - h_min));
         e * e
     }
 
