@@ -236,7 +236,7 @@ impl Gear {
             self.translation.push([p.force[i] * p.inv_mass[i], Vec3::zeros(), Vec3::zeros(), Vec3::zeros()]);
         }
         for i in self.rotation.len()..n {
-            self.rotation.push([p.torque[i] * p.inv_inertia[i], Vec3::zeros(), Vec3::zeros(), Vec3::zeros()]);
+            self.rotation.push([p.torque_of(i) * p.inv_inertia[i], Vec3::zeros(), Vec3::zeros(), Vec3::zeros()]);
         }
     }
 

@@ -31,6 +31,20 @@ const SEARCH_TASKS_PER_THREAD: usize = 4;
 /// Particles (consecutive storage indices) per force block of a large scene.
 pub const FORCE_BLOCK: usize = 4096;
 
+/// Make `v`'s capacity fit a length `len` to come: at least `len`, grown to `len` + 1/8
+/// rather than doubled, and given back (the contents past that cut) when more than a quarter
+/// beyond it. The pair buffers grow a little at each build while a scene settles; doubling left
+/// them up to twice their length (at 10⁶ particles ~50 bytes a particle).
+pub(crate) fn snug<T>(v: &mut Vec<T>, len: usize) {
+    let want = len + len / 8;
+    if v.capacity() < len {
+        v.reserve_exact(want - v.len());
+    } else if v.capacity() > want + want / 4 {
+        v.truncate(want);
+        v.shrink_to(want);
+    }
+}
+
 /// Particles per force block for `n` particles: [`FORCE_BLOCK`], or an eighth of the scene
 /// (rounded up, at least 1024) when that is smaller, so that a small scene has blocks enough to
 /// share between two threads by their numbers of pairs.
@@ -51,7 +65,7 @@ pub struct NeighborList {
     pub cross_start: Vec<u32>,
     pub cross: Vec<u32>,
     /// Scratch of the cross-pair index: (I's block, pair).
-    cross_found: Vec<(usize, u32)>,
+    cross_found: Vec<(u32, u32)>,
     /// Verlet skin (m): twice the displacement allowance of the fastest particle.
     pub skin: f64,
     /// Each particle's displacement allowance h_i since the build (m), from skin/2 for the
@@ -147,7 +161,9 @@ impl Search<'_> {
     /// brings within it from the other end of the row).
     fn run_rows<const PERIODIC: bool>(&self, rows: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let pairs = &mut buf.pairs;
+        let last = pairs.len();
         pairs.clear();
+        snug(pairs, last);
         let (g, sorted, xs) = (self.grid, self.sorted, &self.row_x[..self.sorted.len()]);
         // one length for both: one bounds check on an index covers them
         let n = self.p.pos.len();
@@ -231,7 +247,9 @@ impl Search<'_> {
     /// cell of each cell, gathered once per cell, each pair kept from the side of its lower index.
     fn run_cells<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let SearchBuf { pairs, runs, candidates, .. } = buf;
+        let last = pairs.len();
         pairs.clear();
+        snug(pairs, last);
         let (grid, p) = (self.grid, self.p);
         for c in cells {
             let (s0, e0) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
@@ -537,7 +555,7 @@ impl NeighborList {
         let pairs = |v: &Vec<[u32; 2]>| v.capacity() * std::mem::size_of::<[u32; 2]>();
         pairs(&self.pairs)
             + self.cross.capacity() * 4
-            + self.cross_found.capacity() * std::mem::size_of::<(usize, u32)>()
+            + self.cross_found.capacity() * std::mem::size_of::<(u32, u32)>()
             + self.search.iter().map(|b| pairs(&b.pairs)).sum::<usize>()
     }
 
@@ -710,7 +728,9 @@ impl NeighborList {
         parallel::chunks(&mut self.search[..tasks], 1, parallel, &run, &|(), ()| ());
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
-        self.pairs.resize(found.iter().map(|b| b.pairs.len()).sum(), [0, 0]);
+        let total = found.iter().map(|b| b.pairs.len()).sum();
+        snug(&mut self.pairs, total);
+        self.pairs.resize(total, [0, 0]);
         let by_p = || found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
         let by_partner: fn(&mut [[u32; 2]]) = |run| run.sort_unstable_by_key(|pr| pr[1]);
         counting_sort(&mut self.cell_start, n, &by_p, &mut self.pairs, parts, Some(by_partner));
@@ -763,15 +783,26 @@ impl NeighborList {
         // the cross pairs (I past the end of P's block), found block by block without a
         // division per pair, then sorted by I's block
         let mut found = std::mem::take(&mut self.cross_found);
+        let last = found.len();
         found.clear();
+        snug(&mut found, last);
         for t in 0..blocks {
             let end = (t + 1) * block;
             let own = self.block_pairs[t] as usize..self.block_pairs[t + 1] as usize;
-            found
-                .extend(own.filter(|&k| pairs[k][1] as usize >= end).map(|k| (pairs[k][1] as usize / block, k as u32)));
+            found.extend(
+                own.filter(|&k| pairs[k][1] as usize >= end).map(|k| ((pairs[k][1] as usize / block) as u32, k as u32)),
+            );
         }
+        snug(&mut self.cross, found.len());
         self.cross.resize(found.len(), 0);
-        counting_sort(&mut self.cross_start, blocks, &|| found.iter().copied(), &mut self.cross, 1, None);
+        counting_sort(
+            &mut self.cross_start,
+            blocks,
+            &|| found.iter().map(|&(t, k)| (t as usize, k)),
+            &mut self.cross,
+            1,
+            None,
+        );
         self.cross_found = found;
     }
 }

@@ -218,7 +218,7 @@ fn body_sums(p: &Particles, rotation: bool, order: impl Iterator<Item = usize>) 
         mx += p.pos[i] * m;
         kin += 0.5 * m * p.vel[i].norm_squared();
         if rotation && p.inv_inertia[i] > 0.0 {
-            rot += 0.5 * p.ang_vel[i].norm_squared() / p.inv_inertia[i];
+            rot += 0.5 * p.angular_velocity_of(i).norm_squared() / p.inv_inertia[i];
         }
     }
     (mx, m_total, kin, rot)

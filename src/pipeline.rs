@@ -28,6 +28,7 @@ use crate::boundary::MinImage;
 use crate::contact::{History, friction, normal};
 use crate::error::Result;
 use crate::math::{Quat, Vec3};
+use crate::neighbor::snug;
 use crate::parallel;
 use crate::simulation::{Model, Simulation, WallContact};
 use crate::species::ContactParams;
@@ -116,6 +117,12 @@ impl Simulation {
             self.particles.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
         }
         self.contacts.model = model;
+        // the rotational state is stored only where something reads or moves it
+        if model.friction || model.rotation {
+            self.particles.store_spin();
+        } else {
+            self.particles.drop_idle_spin();
+        }
     }
 
     /// The cheapest model that is exact for this scene (or the full one when
@@ -456,12 +463,16 @@ impl Simulation {
         );
         let np = c.neighbors.pairs.len();
         // read only where touching: the old values may stay
+        snug(&mut c.pair_force, np);
         c.pair_force.resize(np, Vec3::zeros());
         c.pair_touch.clear();
+        snug(&mut c.pair_touch, np);
         c.pair_touch.resize(np, false);
         c.pair_hist.clear();
         c.pair_torque.clear();
         if c.model.friction {
+            snug(&mut c.pair_hist, np);
+            snug(&mut c.pair_torque, np);
             c.pair_torque.resize(np, [Vec3::zeros(); 2]);
             c.pair_hist.extend(c.neighbors.pairs.iter().map(|pr| {
                 let (ia, ib) = (p.id[pr[0] as usize], p.id[pr[1] as usize]);
@@ -675,7 +686,7 @@ impl Simulation {
             &|(f, tq), r| {
                 let mid = parallel::middle(r.clone());
                 let at = (edge(mid) - edge(r.start)) * nb.block;
-                let ((fa, fb), (ta, tb)) = (f.split_at_mut(at), tq.split_at_mut(at));
+                let ((fa, fb), (ta, tb)) = (f.split_at_mut(at), cut(tq, at));
                 (mid, (fa, ta), (fb, tb))
             },
             &|(f, tq), k| cross(edge(k)..edge(k + 1), f, tq),
@@ -717,12 +728,8 @@ impl<'a> Block<'a> {
 
     /// Split after `particles` particles and `pairs` pairs.
     fn split(self, particles: usize, pairs: usize) -> (Block<'a>, Block<'a>) {
-        fn cut<T>(s: &mut [T], k: usize) -> (&mut [T], &mut [T]) {
-            // the friction buffers are empty without friction
-            if s.is_empty() { (&mut [], &mut []) } else { s.split_at_mut(k) }
-        }
         let (fa, fb) = self.force.split_at_mut(particles);
-        let (ta, tb) = self.torque.split_at_mut(particles);
+        let (ta, tb) = cut(self.torque, particles);
         let (pa, pb) = self.pairs.split_at(pairs);
         let PairOut { force, touch, hist, torque } = self.out;
         let (oa, ob) = force.split_at_mut(pairs);
@@ -746,6 +753,17 @@ impl<'a> Block<'a> {
             },
         )
     }
+}
+
+/// `s` split after `k` elements, or two empty halves of an empty `s` (the friction buffers
+/// without friction, the rotational state where it is not stored).
+fn cut<T>(s: &mut [T], k: usize) -> (&mut [T], &mut [T]) {
+    if s.is_empty() { (&mut [], &mut []) } else { s.split_at_mut(k) }
+}
+
+/// The first `n` elements of `s`, or `s` if it is empty (as [`cut`]).
+fn head<T>(s: &[T], n: usize) -> &[T] {
+    if s.is_empty() { s } else { &s[..n] }
 }
 
 /// Sort `list`, made of the sorted runs `runs` ([start, end) each), by (particle, wall): a
@@ -797,7 +815,7 @@ impl<'a> Bodies<'a> {
         Bodies {
             pos: self.pos,
             vel: &self.vel[..n],
-            ang_vel: &self.ang_vel[..n],
+            ang_vel: head(self.ang_vel, n),
             radius: &self.radius[..n],
             species: &self.species[..n],
             mass: &self.mass[..n],
@@ -1100,9 +1118,9 @@ impl<'a> ParticleState<'a> {
         let (a, b) = pos.split_at_mut(k);
         let (va, vb) = vel.split_at_mut(k);
         let (fa, fb) = force.split_at_mut(k);
-        let (wa, wb) = ang_vel.split_at_mut(k);
-        let (ta, tb) = torque.split_at_mut(k);
-        let (qa, qb) = orientation.split_at_mut(k);
+        let (wa, wb) = cut(ang_vel, k);
+        let (ta, tb) = cut(torque, k);
+        let (qa, qb) = cut(orientation, k);
         let (ra, rb) = wrapped.split_at_mut(k);
         (
             ParticleState { pos: a, vel: va, force: fa, ang_vel: wa, torque: ta, orientation: qa, wrapped: ra },
@@ -1185,8 +1203,9 @@ impl ParticleCtx<'_> {
         let ParticleState { pos, vel, force, ang_vel, torque, orientation, wrapped } = st;
         let n = pos.len();
         // equal lengths up front: the indexing below needs no further checks
-        assert!(vel.len() == n && force.len() == n && ang_vel.len() == n && torque.len() == n);
-        assert!(orientation.len() == n && wrapped.len() == n);
+        assert!(vel.len() == n && force.len() == n && wrapped.len() == n);
+        // friction and rotation imply a stored rotational state
+        assert!(!(FRICTION || ROTATION) || (ang_vel.len() == n && torque.len() == n && orientation.len() == n));
         let inv_mass = &self.inv_mass[start..start + n];
         let inv_inertia = &self.inv_inertia[start..start + n];
         let Kinematics { pending, before, dt, .. } = self.kin.unwrap_or(Kinematics::NONE);
@@ -1299,7 +1318,7 @@ impl<const FRICTION: bool, const RECORD: bool> WithDistance for WallRun<'_, '_, 
         // the per-particle arrays cut to one length: one bounds check on i covers them all
         let ctx = &WallCtx { b: ctx.b.same_length(), ..*ctx };
         let n = ctx.b.pos.len();
-        let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], &mut sink.torque[..n]);
+        let (wrapped, force, torque) = (&wrapped[..n], &mut sink.force[..n], cut(sink.torque, n).0);
         let sink = &mut WallSink { force, torque, out: sink.out };
         // a plain loop for each kind of candidate set: a closure per candidate was not inlined
         match candidates {

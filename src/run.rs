@@ -140,8 +140,8 @@ impl BlowUpCheck {
         let v = 100.0 * self.base_speed.max(v0);
         self.speed_limit2 = if v > 0.0 { v * v } else { f64::INFINITY };
         let g = sim.gravity;
-        let fixed_moving =
-            (0..p.len()).any(|i| p.is_fixed(i) && (p.vel[i] != Vec3::zeros() || p.ang_vel[i] != Vec3::zeros()));
+        let fixed_moving = (0..p.len())
+            .any(|i| p.is_fixed(i) && (p.vel[i] != Vec3::zeros() || p.angular_velocity_of(i) != Vec3::zeros()));
         self.closed = !fixed_moving
             && sim.background_drag >= 0.0
             && !sim.walls.iter().any(|w| w.is_moving())

@@ -274,10 +274,8 @@ impl Simulation {
         let moved = p.pos[i] != d.position || p.radius[i] != d.radius || p.species[i] as usize != d.species;
         p.pos[i] = d.position;
         p.vel[i] = d.velocity;
-        p.ang_vel[i] = d.angular_velocity;
-        p.orientation[i] = d.orientation;
+        p.set_spin(i, d.angular_velocity, d.orientation, d.torque);
         p.force[i] = d.force;
-        p.torque[i] = d.torque;
         p.radius[i] = d.radius;
         p.species[i] = d.species as u32;
         let (m, inertia) = self.mass_and_inertia(d.species, d.radius);

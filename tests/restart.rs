@@ -18,10 +18,10 @@ fn state_bits(s: &Simulation) -> Vec<u64> {
     let p = &s.particles;
     let mut out = vec![s.time.to_bits(), s.steps];
     for i in p.in_id_order() {
-        for v in [p.pos[i], p.vel[i], p.ang_vel[i], p.force[i], p.torque[i]] {
+        for v in [p.pos[i], p.vel[i], p.angular_velocity_of(i), p.force[i], p.torque_of(i)] {
             out.extend([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]);
         }
-        let q = p.orientation[i];
+        let q = p.orientation_of(i);
         out.extend([q.q0.to_bits(), q.q1.to_bits(), q.q2.to_bits(), q.q3.to_bits()]);
     }
     for w in &s.walls {

@@ -55,7 +55,7 @@ pub fn block(sim: &Simulation) -> String {
     }
     s.push('\n');
     for i in p.in_id_order() {
-        let (x, v, w) = (p.pos[i], p.vel[i], p.ang_vel[i]);
+        let (x, v, w) = (p.pos[i], p.vel[i], p.angular_velocity_of(i));
         let info = p.species[i] as f64;
         match sim.system_dimensions {
             3 => {
@@ -66,7 +66,7 @@ pub fn block(sim: &Simulation) -> String {
                     push_g(&mut s, v[k], 10);
                 }
                 push_g(&mut s, p.radius[i], 10);
-                let e = p.orientation[i].euler();
+                let e = p.orientation_of(i).euler();
                 for k in 0..3 {
                     push_g(&mut s, e[k], 10);
                 }
@@ -80,7 +80,7 @@ pub fn block(sim: &Simulation) -> String {
                 push_g(&mut s, v.x, 10);
                 push_g(&mut s, v.y, 10);
                 push_g(&mut s, p.radius[i], 10);
-                push_g(&mut s, p.orientation[i].angle_z(), 10);
+                push_g(&mut s, p.orientation_of(i).angle_z(), 10);
                 push_g(&mut s, -w.z, 10);
             }
             _ => {

@@ -272,9 +272,9 @@ pub fn to_string(sim: &Simulation) -> String {
     o.key_int("Particles", p.len() as u64).end();
     for i in 0..p.len() {
         o.word("BaseParticle").key_int("id", p.id[i] as u64).key_int("indSpecies", p.species[i] as u64);
-        o.key_vec("position", &p.pos[i]).key_quat("orientation", &p.orientation[i]);
-        o.key_vec("velocity", &p.vel[i]).key_vec("angularVelocity", &p.ang_vel[i]);
-        o.key_vec("force", &p.force[i]).key_vec("torque", &p.torque[i]);
+        o.key_vec("position", &p.pos[i]).key_quat("orientation", &p.orientation_of(i));
+        o.key_vec("velocity", &p.vel[i]).key_vec("angularVelocity", &p.angular_velocity_of(i));
+        o.key_vec("force", &p.force[i]).key_vec("torque", &p.torque_of(i));
         o.key_num("radius", p.radius[i]).key_num("invMass", p.inv_mass[i]);
         o.word("timeStamp 0").end();
     }
@@ -1570,10 +1570,10 @@ hGrid method TOPDOWN distribution EXPONENTIAL cellOverSizeRatio 1 numberOfBucket
             let (i, j) = (pa.index(id).unwrap(), pb.index(id).unwrap());
             assert_eq!(bits(&pa.pos[i]), bits(&pb.pos[j]), "position of {id}");
             assert_eq!(bits(&pa.vel[i]), bits(&pb.vel[j]), "velocity of {id}");
-            assert_eq!(bits(&pa.ang_vel[i]), bits(&pb.ang_vel[j]), "angular velocity of {id}");
-            assert_eq!(qbits(&pa.orientation[i]), qbits(&pb.orientation[j]), "orientation of {id}");
+            assert_eq!(bits(&pa.angular_velocity_of(i)), bits(&pb.angular_velocity_of(j)), "angular velocity of {id}");
+            assert_eq!(qbits(&pa.orientation_of(i)), qbits(&pb.orientation_of(j)), "orientation of {id}");
             assert_eq!(bits(&pa.force[i]), bits(&pb.force[j]), "force of {id}");
-            assert_eq!(bits(&pa.torque[i]), bits(&pb.torque[j]), "torque of {id}");
+            assert_eq!(bits(&pa.torque_of(i)), bits(&pb.torque_of(j)), "torque of {id}");
         }
         for (wa, wb) in a.walls.iter().zip(&b.walls) {
             assert_eq!(bits(&wa.position), bits(&wb.position));

@@ -59,7 +59,7 @@ pub fn particles_vtu(sim: &Simulation) -> String {
 
     out.push_str("   <PointData Scalars=\"Radius\" Vectors=\"Velocity\">\n");
     vec3_array(&mut out, "Velocity", order.iter().map(|&i| p.vel[i]));
-    vec3_array(&mut out, "AngularVelocity", order.iter().map(|&i| p.ang_vel[i]));
+    vec3_array(&mut out, "AngularVelocity", order.iter().map(|&i| p.angular_velocity_of(i)));
     open_array(&mut out, "Float64", "Radius", 1);
     for &i in &order {
         push_num(&mut out, p.radius[i]);

@@ -67,7 +67,7 @@ fn beta(it: Integrator, steps_per_tc: f64, phase: f64, tan_theta: f64) -> (f64, 
     let (cpu, ended) = run_impact(&mut sim, max, |s| !s.contacts.wall_contacts.is_empty());
     let p = &sim.particles;
     // contact point below the centre: v_c = v + ω × (−r ẑ)
-    let vc = p.vel[0] + p.ang_vel[0].cross(&Vec3::new(0.0, 0.0, -RADIUS));
+    let vc = p.vel[0] + p.angular_velocity_of(0).cross(&Vec3::new(0.0, 0.0, -RADIUS));
     let b = if ended && p.vel[0].z > 0.0 { -vc.x / v_in } else { f64::NAN };
     (b, cpu, sim.steps, sim.steps as f64 * sim.time_step)
 }
