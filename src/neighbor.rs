@@ -2,7 +2,7 @@
 //!
 //! Each particle has a displacement allowance h_i: skin/2, or in a flow of skewed speeds (a fast
 //! stream beside a slow bulk) skin/2 for the fastest particle and less, in proportion to their
-//! speeds, for slower ones ([`allowances`]). Pairs closer than (r_i + h_i) + (r_j + h_j) are kept;
+//! speeds, for slower ones (`allowances`, below). Pairs closer than (r_i + h_i) + (r_j + h_j) are kept;
 //! the list stays valid until some particle has moved more than its h_i since the build (then no
 //! pair can have come into contact unseen). The grid has cells no smaller than the largest
 //! interaction distance 2 max(r + h) ≤ 2 r_max + skin, so every such pair lies in the same or an
@@ -69,7 +69,7 @@ pub struct NeighborList {
     /// Verlet skin (m): twice the displacement allowance of the fastest particle.
     pub skin: f64,
     /// Each particle's displacement allowance h_i since the build (m), from skin/2 for the
-    /// fastest particle down to a floor for slow ones ([`allowances`]); the pairs are those with
+    /// fastest particle down to a floor for slow ones (`allowances`); the pairs are those with
     /// |x_a − x_b| < (r_a + h_a) + (r_b + h_b), and the list stays valid while |Δx_i| ≤ h_i.
     pub allow: Vec<f64>,
     /// The smallest allowance, and whether every particle has it.
