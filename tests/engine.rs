@@ -22,11 +22,12 @@ fn particle(x: Vec3, v: Vec3, r: f64) -> ParticleData {
 
 #[test]
 fn only_scenes_that_rotate_store_the_rotational_state() {
-    // two particles in contact; `w` spins the second about z
-    let scene = |kind: SpeciesKind, mu: f64, w: f64| {
+    // two particles in contact; `w` spins the second about z; `full` keeps the full model
+    let scene = |kind: SpeciesKind, mu: f64, w: f64, full: bool| {
         let mut sim = Simulation::new("spin");
         sim.species.push(species(kind, mu));
         sim.gravity = vec3(0.0, 0.0, -9.81);
+        sim.force_full_model = full;
         sim.add_particle(&particle(vec3(0.0, 0.0, 0.0), vec3(0.0, 0.0, 0.0), 0.005)).unwrap();
         let spun = ParticleData {
             angular_velocity: vec3(0.0, 0.0, w),
@@ -40,32 +41,22 @@ fn only_scenes_that_rotate_store_the_rotational_state() {
         }
         sim
     };
-    let plain = scene(SpeciesKind::LinearViscoelastic, 0.0, 0.0);
+    let plain = scene(SpeciesKind::LinearViscoelastic, 0.0, 0.0, false);
     assert!(!plain.particles.spin_stored() && plain.particles.ang_vel.is_empty());
     assert_eq!(plain.particles.data(1).angular_velocity, Vec3::zeros());
-    // the same scene with its rotational state kept gives the same bits
-    let mut full = Simulation::new("spin");
-    full.species.push(species(SpeciesKind::LinearViscoelastic, 0.0));
-    full.gravity = vec3(0.0, 0.0, -9.81);
-    for (z, v) in [(0.0, 0.0), (0.0099, 0.0)] {
-        full.add_particle(&particle(vec3(0.0, 0.0, z), vec3(0.0, 0.0, v), 0.005)).unwrap();
-    }
-    full.time_step = 1e-5;
-    full.force_full_model = true;
-    full.prepare().unwrap();
+    // the same scene with its rotational state kept (the full model) gives the same bits
+    let full = scene(SpeciesKind::LinearViscoelastic, 0.0, 0.0, true);
     assert!(full.particles.spin_stored());
-    for _ in 0..100 {
-        full.step();
-    }
     assert_eq!(bits(&plain.particles.pos), bits(&full.particles.pos));
     assert_eq!(bits(&plain.particles.vel), bits(&full.particles.vel));
+    assert!(dem::study::model::same_state(&plain, &full));
     // a spinning particle keeps it: its ω stays (this class does not rotate, as in MercuryDPM),
     // and in a friction class (μ = 0) it turns
-    let spinning = scene(SpeciesKind::LinearViscoelastic, 0.0, 2.0);
+    let spinning = scene(SpeciesKind::LinearViscoelastic, 0.0, 2.0, false);
     assert!(spinning.particles.spin_stored() && spinning.particles.ang_vel[1] == vec3(0.0, 0.0, 2.0));
-    let turning = scene(SpeciesKind::LinearViscoelasticSlidingFriction, 0.0, 2.0);
+    let turning = scene(SpeciesKind::LinearViscoelasticSlidingFriction, 0.0, 2.0, false);
     assert!(turning.particles.spin_stored() && turning.particles.orientation[1] != dem::math::Quat::IDENTITY);
-    let rough = scene(SpeciesKind::LinearViscoelasticSlidingFriction, 0.5, 0.0);
+    let rough = scene(SpeciesKind::LinearViscoelasticSlidingFriction, 0.5, 0.0, false);
     assert!(rough.particles.spin_stored() && rough.particles.torque.len() == 2);
 }
 

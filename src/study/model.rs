@@ -43,8 +43,8 @@ impl ModelTiming {
 pub fn same_state(a: &Simulation, b: &Simulation) -> bool {
     let (p, q) = (&a.particles, &b.particles);
     // one may store the rotational state and the other not
-    let spins_equal = (0..p.len()).all(|i| p.angular_velocity_of(i) == q.angular_velocity_of(i));
-    p.pos == q.pos && p.vel == q.vel && p.len() == q.len() && spins_equal && p.force == q.force && a.time == b.time
+    let spins_equal = || (0..p.len()).all(|i| p.angular_velocity_of(i) == q.angular_velocity_of(i));
+    p.pos == q.pos && p.vel == q.vel && spins_equal() && p.force == q.force && a.time == b.time
 }
 
 /// Step copies of `sim` `steps` times with the minimal and with the full model; time both.
