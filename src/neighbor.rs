@@ -45,6 +45,14 @@ pub(crate) fn snug<T>(v: &mut Vec<T>, len: usize) {
     }
 }
 
+/// Empty `v`, keeping room for about as many elements as it held ([`snug`]): a buffer filled
+/// afresh at each build.
+fn renew<T>(v: &mut Vec<T>) {
+    let last = v.len();
+    v.clear();
+    snug(v, last);
+}
+
 /// Particles per force block for `n` particles: [`FORCE_BLOCK`], or an eighth of the scene
 /// (rounded up, at least 1024) when that is smaller, so that a small scene has blocks enough to
 /// share between two threads by their numbers of pairs.
@@ -161,9 +169,7 @@ impl Search<'_> {
     /// brings within it from the other end of the row).
     fn run_rows<const PERIODIC: bool>(&self, rows: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let pairs = &mut buf.pairs;
-        let last = pairs.len();
-        pairs.clear();
-        snug(pairs, last);
+        renew(pairs);
         let (g, sorted, xs) = (self.grid, self.sorted, &self.row_x[..self.sorted.len()]);
         // one length for both: one bounds check on an index covers them
         let n = self.p.pos.len();
@@ -247,9 +253,7 @@ impl Search<'_> {
     /// cell of each cell, gathered once per cell, each pair kept from the side of its lower index.
     fn run_cells<const PERIODIC: bool>(&self, cells: std::ops::Range<usize>, buf: &mut SearchBuf) {
         let SearchBuf { pairs, runs, candidates, .. } = buf;
-        let last = pairs.len();
-        pairs.clear();
-        snug(pairs, last);
+        renew(pairs);
         let (grid, p) = (self.grid, self.p);
         for c in cells {
             let (s0, e0) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
@@ -783,9 +787,7 @@ impl NeighborList {
         // the cross pairs (I past the end of P's block), found block by block without a
         // division per pair, then sorted by I's block
         let mut found = std::mem::take(&mut self.cross_found);
-        let last = found.len();
-        found.clear();
-        snug(&mut found, last);
+        renew(&mut found);
         for t in 0..blocks {
             let end = (t + 1) * block;
             let own = self.block_pairs[t] as usize..self.block_pairs[t + 1] as usize;

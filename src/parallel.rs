@@ -21,9 +21,7 @@ pub fn join<RA: Send, RB: Send>(a: impl FnOnce() -> RA + Send, b: impl FnOnce() 
             let r = a();
             // b is stolen, or still queued here: then this runs it (rayon's join sees it done)
             while !done.load(Ordering::Acquire) {
-                if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    std::thread::yield_now();
-                }
+                stay_awake();
             }
             r
         },
@@ -33,6 +31,14 @@ pub fn join<RA: Send, RB: Send>(a: impl FnOnce() -> RA + Send, b: impl FnOnce() 
             r
         },
     )
+}
+
+/// One round of waiting awake: run a piece of work stolen from the pool if there is one, else
+/// give the core away for a moment (never sleeping until woken, as an idle rayon thread does).
+pub fn stay_awake() {
+    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+        std::thread::yield_now();
+    }
 }
 
 /// Run `leaf(part, unit)` on every unit of `units` and merge the results pairwise: `split`

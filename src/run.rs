@@ -396,9 +396,7 @@ impl KeepAwake {
             }
             count.fetch_add(1, Ordering::AcqRel);
             while !stop.load(Ordering::Acquire) {
-                if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    std::thread::yield_now();
-                }
+                crate::parallel::stay_awake();
             }
             count.fetch_sub(1, Ordering::AcqRel);
         });
