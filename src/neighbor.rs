@@ -208,21 +208,31 @@ impl Search<'_> {
             for t in 0..m {
                 from[t] = fwd[t].0;
             }
+            let mut hits = [[0u32; 2]; HITS];
+            let mut found = 0;
             for k in s..e {
                 let a = sorted[k];
                 let (xi, xa, qa) = (xs[k], pos[a as usize], radius[a as usize] + allow[a as usize]);
                 let w = (qa + self.q_max) * widen;
-                let mut check = |b: u32| {
-                    let b_at = b as usize;
-                    let mut d = xa - pos[b_at];
-                    if PERIODIC {
-                        self.mi.apply(&mut d);
-                    }
-                    let reach = qa + (radius[b_at] + allow[b_at]);
-                    if d.norm_squared() < reach * reach {
-                        pairs.push(if a < b { [a, b] } else { [b, a] });
-                    }
-                };
+                // inlined into the windows' loops (left to itself, the compiler calls it); a
+                // pair found is kept by advancing the count, not by a branch
+                let mut check = inlined(
+                    #[inline(always)]
+                    |b: u32| {
+                        let b_at = b as usize;
+                        let mut d = xa - pos[b_at];
+                        if PERIODIC {
+                            self.mi.apply(&mut d);
+                        }
+                        let reach = qa + (radius[b_at] + allow[b_at]);
+                        hits[found] = [a.min(b), a.max(b)];
+                        found += usize::from(d.norm_squared() < reach * reach);
+                        if found == HITS {
+                            pairs.extend_from_slice(&hits);
+                            found = 0;
+                        }
+                    },
+                );
                 let c = &mut check;
                 // the x ranges of the windows and of their periodic images are disjoint (a
                 // periodic row is at least three windows long), so no particle is met twice;
@@ -246,6 +256,7 @@ impl Search<'_> {
                     }
                 }
             }
+            pairs.extend_from_slice(&hits[..found]);
         }
     }
 
@@ -285,6 +296,14 @@ impl Search<'_> {
             }
         }
     }
+}
+
+/// The candidate pairs a search task keeps aside before it appends them to its list.
+const HITS: usize = 64;
+
+/// `f` itself: lets a closure carry `#[inline(always)]`.
+fn inlined<F: FnMut(u32)>(f: F) -> F {
+    f
 }
 
 /// `check` the particles `ids` (sorted by their x, `xs`) with x below `limit`, in order, or
@@ -1066,6 +1085,23 @@ mod tests {
             p.push(&ParticleData { position, radius: 0.55, ..Default::default() }, 1.0, 1.0);
         }
         p
+    }
+
+    /// 300 particles along one row of cells, 0.05 apart (each within reach of ~48 others): a
+    /// search task keeps its pairs aside [`HITS`] at a time, and every one reaches the list.
+    #[test]
+    fn a_crowded_row_keeps_every_pair() {
+        let mut p = Particles::default();
+        for i in 0..300 {
+            let position = Vec3::new(i as f64 * 0.05, 0.01 * (i % 3) as f64, -0.01 * (i % 5) as f64);
+            p.push(&ParticleData { position, radius: 0.55, ..Default::default() }, 1.0, 1.0);
+        }
+        let mi = MinImage::default();
+        let mut nl = NeighborList::new(0.1);
+        nl.build(&p, &[], &mi, false);
+        let want = brute_force(&p, &mi, 1.2);
+        assert!(want.len() > 20 * HITS);
+        assert_eq!(nl.pairs, want);
     }
 
     /// Radii from 0.15 to 0.55: each pair's reach r_a + r_b + skin is its own, the search's

@@ -23,7 +23,19 @@ impl Axisymmetric {
         let p = x - origin;
         let z = p.dot(axis);
         let rho = p - axis * z;
-        let rn = rho.norm();
+        let rho2 = rho.norm_squared();
+        if let [face] = &self.profile.faces[..]
+            && face.normal == Vec3::x()
+        {
+            // a cylinder of radius R = point.x, solid beyond it: d = R − |ρ| ≥ r when
+            // |ρ|² < (R − r)², known with a margin for rounding before the square root (a
+            // cylinder's candidates are most of a silo's or an hourglass's wall candidates)
+            let inner = face.point.x - r;
+            if inner > 0.0 && rho2 < inner * inner * (1.0 - 1e-12) {
+                return None;
+            }
+        }
+        let rn = rho2.sqrt();
         let (d, n) = self.profile.distance(&Vec3::new(rn, 0.0, z), r)?;
         let radial = if rn > 0.0 { rho / rn } else { any_perpendicular(axis) };
         Some((d, radial * n.x + axis * n.z))
@@ -50,5 +62,33 @@ mod tests {
         assert!((d - 0.003).abs() < 1e-12);
         assert!((n - Vec3::y()).norm() < 1e-12);
         assert!(cyl.distance(&o, &Vec3::z(), &Vec3::new(0.05, 0.05, 0.3), 0.006).is_none());
+    }
+
+    /// The cylinder's test on |ρ|² before the square root turns nothing away that d = R − |ρ|
+    /// < r would keep, right at the edge of reach (R − r) too.
+    #[test]
+    fn a_cylinder_screens_only_particles_out_of_reach() {
+        let mut profile = Polytope::default();
+        profile.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.05, 0.0, 0.0)).unwrap();
+        let cyl = Axisymmetric { profile, displayed_segments: vec![] };
+        let (o, r) = (Vec3::new(0.05, 0.05, 0.0), 0.006);
+        let (mut kept, mut apart) = (0, 0);
+        for k in -2000..=2000 {
+            // |ρ| from R − r − 2·10⁻¹³ to R − r + 2·10⁻¹³ m, in directions all round
+            let rn = 0.05 - r + k as f64 * 1e-16;
+            let phi = k as f64 * 0.7;
+            let x = o + Vec3::new(rn * phi.cos(), rn * phi.sin(), 0.3);
+            let rho = (x - o) - Vec3::z() * (x - o).z;
+            let want = 0.05 - rho.norm() < r;
+            let got = cyl.distance(&o, &Vec3::z(), &x, r);
+            assert_eq!(got.is_some(), want, "|ρ| = {rn}");
+            if let Some((d, _)) = got {
+                assert_eq!(d, 0.05 - rho.norm());
+                kept += 1;
+            } else {
+                apart += 1;
+            }
+        }
+        assert!(kept > 100 && apart > 100);
     }
 }
