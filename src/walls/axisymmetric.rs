@@ -3,7 +3,9 @@
 //! (normal (1,0,0), point (R,0,0)) is a cylinder of radius R that is solid for r > R.
 //!
 //! For a particle at x: p = x − o, z = p·a, ρ = p − z a, r = |ρ|; the profile gives distance d and
-//! normal (n_r, ·, n_z) at (r, 0, z), mapped back as n = n_r ρ/r + n_z a.
+//! normal (n_r, ·, n_z) at (r, 0, z), mapped back as n = n_r ρ/r + n_z a. About the z axis this is
+//! z = p_z, ρ = (p_x, p_y, 0), and for a cylinder (one face, normal (1, 0, 0), at R) d = R − r and
+//! n = ρ/r: the same numbers for finite positions, with fewer operations.
 
 use super::intersection::Polytope;
 use crate::math::Vec3;
@@ -21,8 +23,12 @@ impl Axisymmetric {
     #[inline(always)]
     pub fn distance(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
         let p = x - origin;
-        let z = p.dot(axis);
-        let rho = p - axis * z;
+        let (z, rho) = if *axis == Vec3::z() {
+            (p.z, Vec3::new(p.x, p.y, 0.0))
+        } else {
+            let z = p.dot(axis);
+            (z, p - axis * z)
+        };
         let rho2 = rho.norm_squared();
         if let [face] = &self.profile.faces[..]
             && face.normal == Vec3::x()
@@ -30,10 +36,14 @@ impl Axisymmetric {
             // a cylinder of radius R = point.x, solid beyond it: d = R − |ρ| ≥ r when
             // |ρ|² < (R − r)², known with a margin for rounding before the square root (a
             // cylinder's candidates are most of a silo's or an hourglass's wall candidates)
-            let inner = face.point.x - r;
+            let radius = face.point.x;
+            let inner = radius - r;
             if inner > 0.0 && rho2 < inner * inner * (1.0 - 1e-12) {
                 return None;
             }
+            let rn = rho2.sqrt();
+            let d = radius - rn;
+            return (d < r).then(|| (d, if rn > 0.0 { rho / rn } else { any_perpendicular(axis) }));
         }
         let rn = rho2.sqrt();
         let (d, n) = self.profile.distance(&Vec3::new(rn, 0.0, z), r)?;
@@ -64,31 +74,48 @@ mod tests {
         assert!(cyl.distance(&o, &Vec3::z(), &Vec3::new(0.05, 0.05, 0.3), 0.006).is_none());
     }
 
-    /// The cylinder's test on |ρ|² before the square root turns nothing away that d = R − |ρ|
-    /// < r would keep, right at the edge of reach (R − r) too.
+    /// The general formula of the module documentation, step by step (the reference).
+    fn general(a: &Axisymmetric, o: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
+        let p = x - o;
+        let z = p.dot(axis);
+        let rho = p - axis * z;
+        let rn = rho.norm();
+        let (d, n) = a.profile.distance(&Vec3::new(rn, 0.0, z), r)?;
+        Some((d, rho / rn * n.x + axis * n.z))
+    }
+
+    /// About the z axis, and for a cylinder (with its test on |ρ|² before the square root), the
+    /// shortcuts give what the general formula gives, right at the edge of reach (R − r) too;
+    /// a tilted axis takes the general path.
     #[test]
-    fn a_cylinder_screens_only_particles_out_of_reach() {
-        let mut profile = Polytope::default();
-        profile.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.05, 0.0, 0.0)).unwrap();
-        let cyl = Axisymmetric { profile, displayed_segments: vec![] };
+    fn the_shortcuts_of_a_cylinder_and_the_z_axis_give_the_general_formula() {
+        let mut cylinder = Polytope::default();
+        cylinder.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.05, 0.0, 0.0)).unwrap();
+        let cone = Polytope::create_open_prism(&[
+            Vec3::new(0.05, 0.0, 0.35),
+            Vec3::new(0.025, 0.0, 0.3),
+            Vec3::new(0.05, 0.0, 0.25),
+        ])
+        .unwrap();
         let (o, r) = (Vec3::new(0.05, 0.05, 0.0), 0.006);
-        let (mut kept, mut apart) = (0, 0);
-        for k in -2000..=2000 {
-            // |ρ| from R − r − 2·10⁻¹³ to R − r + 2·10⁻¹³ m, in directions all round
-            let rn = 0.05 - r + k as f64 * 1e-16;
-            let phi = k as f64 * 0.7;
-            let x = o + Vec3::new(rn * phi.cos(), rn * phi.sin(), 0.3);
-            let rho = (x - o) - Vec3::z() * (x - o).z;
-            let want = 0.05 - rho.norm() < r;
-            let got = cyl.distance(&o, &Vec3::z(), &x, r);
-            assert_eq!(got.is_some(), want, "|ρ| = {rn}");
-            if let Some((d, _)) = got {
-                assert_eq!(d, 0.05 - rho.norm());
-                kept += 1;
-            } else {
-                apart += 1;
+        let tilted = Vec3::new(0.1, 0.2, 1.0).normalize();
+        let mut seen = [0; 2];
+        for profile in [cylinder, cone] {
+            let a = Axisymmetric { profile, displayed_segments: vec![] };
+            for axis in [Vec3::z(), tilted] {
+                for k in -2000..=2000 {
+                    // |ρ| from R − r − 2·10⁻¹³ to R − r + 2·10⁻¹³ m about the z axis, in
+                    // directions all round, then spread out to 1.5 cm inside the neck
+                    let spread = if k % 2 == 0 { 1e-16 } else { 1e-5 };
+                    let rn = 0.05 - r + (k / 2) as f64 * spread;
+                    let phi = k as f64 * 0.7;
+                    let x = o + Vec3::new(rn * phi.cos(), rn * phi.sin(), 0.26 + k as f64 * 1e-5);
+                    let got = a.distance(&o, &axis, &x, r);
+                    assert_eq!(got, general(&a, &o, &axis, &x, r), "|ρ| = {rn}, axis {axis:?}");
+                    seen[usize::from(got.is_some())] += 1;
+                }
             }
         }
-        assert!(kept > 100 && apart > 100);
+        assert!(seen[0] > 1000 && seen[1] > 1000, "{seen:?}");
     }
 }
