@@ -104,8 +104,9 @@ mod tests {
             let a = Axisymmetric { profile, displayed_segments: vec![] };
             for axis in [Vec3::z(), tilted] {
                 for k in -2000..=2000 {
-                    // |ρ| from R − r − 2·10⁻¹³ to R − r + 2·10⁻¹³ m about the z axis, in
-                    // directions all round, then spread out to 1.5 cm inside the neck
+                    // every other point with |ρ| (about z) within 10⁻¹³ m of R − r, the others
+                    // spread over R − r ± 1 cm; directions all round, heights over the neck's
+                    // lower cone (z from 0.24 to 0.28 m)
                     let spread = if k % 2 == 0 { 1e-16 } else { 1e-5 };
                     let rn = 0.05 - r + (k / 2) as f64 * spread;
                     let phi = k as f64 * 0.7;
