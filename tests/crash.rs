@@ -277,15 +277,24 @@ fn a_killed_run_leaves_complete_records_and_continues_from_its_last_restart_file
     child.kill().unwrap(); // SIGKILL
     let (code, _) = finish(child);
     assert_eq!(code, None, "killed by a signal");
-    // complete records, and a restart file that loads
+    // a restart file that loads, and complete records up to the lengths it records (a record
+    // written when the kill came may be cut: the kernel can stop a write between memory pages,
+    // and a record of the .fstat file spans ~20 of them)
     let blocks = data_blocks(&dir.path().join("Settling.data"));
-    for ext in ["ene", "fstat"] {
-        let text = std::fs::read_to_string(dir.path().join(format!("Settling.{ext}"))).unwrap();
-        assert!(text.ends_with('\n'), "Settling.{ext}: the last record is cut");
-    }
-    let pvd = std::fs::read_to_string(dir.path().join("Settling.pvd")).unwrap();
-    assert!(pvd.ends_with(dem::io::vtk::PVD_TAIL), "Settling.pvd is not closed");
     let sim = dem::io::restart::read_file(&dir.path().join("Settling.restart")).unwrap();
+    let lengths = sim.output.lengths;
+    for (ext, recorded) in [("data", lengths.data), ("ene", lengths.ene), ("fstat", lengths.fstat)] {
+        let bytes = std::fs::read(dir.path().join(format!("Settling.{ext}"))).unwrap();
+        let n = recorded.expect("the restart file records the length") as usize;
+        assert!(n > 0 && bytes.len() >= n, "Settling.{ext}: {} bytes, {n} recorded", bytes.len());
+        assert!(bytes[..n].ends_with(b"\n"), "Settling.{ext}: a record cut before the recorded length");
+    }
+    // the collection's entries up to its recorded length (whose closing tags later entries
+    // overwrote)
+    let pvd = std::fs::read(dir.path().join("Settling.pvd")).unwrap();
+    let n = lengths.particles_pvd.expect("the restart file records the collection's length") as usize;
+    let entries = n - dem::io::vtk::PVD_TAIL.len();
+    assert!(pvd.len() >= n && pvd[..entries].ends_with(b"\n"), "Settling.pvd: {n} bytes recorded");
     assert!(sim.steps >= 2000 && sim.steps.is_multiple_of(2000), "last restart file at step {}", sim.steps);
     assert!(blocks as u64 > sim.steps / 200 + 1, "records after the restart file: {blocks} blocks, step {}", sim.steps);
     // continued: what was written after the restart file is cut first, then written again

@@ -4,7 +4,9 @@
 //!
 //! Crash safety:
 //! * every record of a ONE_FILE stream (`.data`, `.fstat`, `.ene`, `.pvd`) goes to the file in
-//!   one `write` call when it is saved, so a killed run leaves complete records;
+//!   one `write` call when it is saved, so a killed run leaves complete records, except that the
+//!   kernel may stop a write between memory pages when the process is killed: the record being
+//!   written then (an `.fstat` record of a few thousand contacts spans many pages) can be cut;
 //! * restart files (and the `.xballs`/`.py` scripts) are written to `<file>.tmp` and renamed over
 //!   the file ([`write_atomic`]), so a restart file is never half-written: a failed write leaves
 //!   the previous one as it was;
@@ -487,7 +489,7 @@ impl Files {
                 Some(h) if s.len == 0 => h + text,
                 _ => text.to_string(),
             };
-            // one write per record: a killed run leaves whole records
+            // one write per record: a killed run leaves whole records (but the one being written)
             s.file.write_all(record.as_bytes()).map_err(|e| Error::io(path, e))?;
             s.len += record.len() as u64;
             let len = Some(s.len);
@@ -721,6 +723,11 @@ mod tests {
         w.sync(&mut sim).unwrap();
         assert_ne!(read(dir.path()), then);
         drop(w);
+        // killed inside its last writes: each file ends in the middle of a record
+        for f in ["w.data", "w.ene", "w.pvd"] {
+            let file = OpenOptions::new().write(true).open(dir.path().join(f)).unwrap();
+            file.set_len(file.metadata().unwrap().len() - 7).unwrap();
+        }
 
         let mut resumed = restart::from_str(&saved, "w.restart").unwrap();
         let mut w = OutputWriter::new(dir.path()).appending(true);
