@@ -76,7 +76,11 @@ fn assert_same_outputs(expected: &Path, got: &Path, what: &str) {
 
 /// Number of complete blocks of a `.data` file; panics on a partial or malformed record.
 fn data_blocks(path: &Path) -> usize {
-    let text = std::fs::read_to_string(path).unwrap();
+    blocks_of(&std::fs::read_to_string(path).unwrap(), path)
+}
+
+/// [`data_blocks`] of the text of `path`.
+fn blocks_of(text: &str, path: &Path) -> usize {
     let mut lines = text.lines();
     let mut blocks = 0;
     while let Some(header) = lines.next() {
@@ -280,7 +284,6 @@ fn a_killed_run_leaves_complete_records_and_continues_from_its_last_restart_file
     // a restart file that loads, and complete records up to the lengths it records (a record
     // written when the kill came may be cut: the kernel can stop a write between memory pages,
     // and a record of the .fstat file spans ~20 of them)
-    let blocks = data_blocks(&dir.path().join("Settling.data"));
     let sim = dem::io::restart::read_file(&dir.path().join("Settling.restart")).unwrap();
     let lengths = sim.output.lengths;
     for (ext, recorded) in [("data", lengths.data), ("ene", lengths.ene), ("fstat", lengths.fstat)] {
@@ -296,7 +299,13 @@ fn a_killed_run_leaves_complete_records_and_continues_from_its_last_restart_file
     let entries = n - dem::io::vtk::PVD_TAIL.len();
     assert!(pvd.len() >= n && pvd[..entries].ends_with(b"\n"), "Settling.pvd: {n} bytes recorded");
     assert!(sim.steps >= 2000 && sim.steps.is_multiple_of(2000), "last restart file at step {}", sim.steps);
-    assert!(blocks as u64 > sim.steps / 200 + 1, "records after the restart file: {blocks} blocks, step {}", sim.steps);
+    // the recorded length holds the saves up to the restart file's (every 200 steps), and
+    // records follow it
+    let data_path = dir.path().join("Settling.data");
+    let data = std::fs::read_to_string(&data_path).unwrap_or_default();
+    let n = lengths.data.unwrap() as usize;
+    assert_eq!(blocks_of(&data[..n], &data_path) as u64, sim.steps / 200 + 1, "saves up to the restart file");
+    assert!(data.len() > n, "records after the restart file");
     // continued: what was written after the restart file is cut first, then written again
     let err = resume_settling(dir.path());
     assert!(err.contains("note:") && err.contains("Settling.data: cut from"), "{err}");
