@@ -3,9 +3,9 @@
 //! (normal (1,0,0), point (R,0,0)) is a cylinder of radius R that is solid for r > R.
 //!
 //! For a particle at x: p = x − o, z = p·a, ρ = p − z a, r = |ρ|; the profile gives distance d and
-//! normal (n_r, ·, n_z) at (r, 0, z), mapped back as n = n_r ρ/r + n_z a. About the z axis this is
-//! z = p_z, ρ = (p_x, p_y, 0), and for a cylinder (one face, normal (1, 0, 0), at R) d = R − r and
-//! n = ρ/r: the same numbers for finite positions, with fewer operations.
+//! normal (n_r, ·, n_z) at (r, 0, z), mapped back as n = n_r ρ/r + n_z a. For a cylinder (one
+//! face, normal (1, 0, 0), at R) that is d = R − r and n = ρ/r, computed so: the same numbers for
+//! finite positions, with fewer operations.
 
 use super::intersection::Polytope;
 use crate::math::Vec3;
@@ -23,12 +23,8 @@ impl Axisymmetric {
     #[inline(always)]
     pub fn distance(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
         let p = x - origin;
-        let (z, rho) = if *axis == Vec3::z() {
-            (p.z, Vec3::new(p.x, p.y, 0.0))
-        } else {
-            let z = p.dot(axis);
-            (z, p - axis * z)
-        };
+        let z = p.dot(axis);
+        let rho = p - axis * z;
         let rho2 = rho.norm_squared();
         if let [face] = &self.profile.faces[..]
             && face.normal == Vec3::x()
@@ -84,11 +80,11 @@ mod tests {
         Some((d, rho / rn * n.x + axis * n.z))
     }
 
-    /// About the z axis, and for a cylinder (with its test on |ρ|² before the square root), the
-    /// shortcuts give what the general formula gives, right at the edge of reach (R − r) too;
-    /// a tilted axis takes the general path.
+    /// For a cylinder (with its test on |ρ|² before the square root) the shortcut gives what the
+    /// general formula gives, right at the edge of reach (R − r) too, about the z axis and about
+    /// a tilted one; a cone takes the general path.
     #[test]
-    fn the_shortcuts_of_a_cylinder_and_the_z_axis_give_the_general_formula() {
+    fn the_shortcut_of_a_cylinder_gives_the_general_formula() {
         let mut cylinder = Polytope::default();
         cylinder.add_plane(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.05, 0.0, 0.0)).unwrap();
         let cone = Polytope::create_open_prism(&[
