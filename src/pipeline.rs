@@ -876,7 +876,7 @@ impl<'a> Laws<'a> {
     }
 }
 
-/// How many pairs ahead the pair kernel prefetches the position of I from
+/// How many pairs ahead the pair kernel prefetches the position and radius of I from
 /// [`crate::simulation::Parallelism::prefetch_from`] particles on (16 to 64 gave the same at
 /// 10⁶ particles; 8 was too close).
 const PREFETCH_AHEAD: usize = 32;
@@ -909,8 +909,9 @@ impl PairCtx<'_> {
     /// force and touching flag go into `out` with `RECORD`, or where I is not among them (a
     /// cross pair, possible with `CROSS`). The pairs are sorted by P, so P's sum is carried in
     /// registers from its first pair to its last (the same additions in the same order as
-    /// through memory, without a store and a reload per pair). With `AHEAD` the position of the
-    /// I of the pair [`PREFETCH_AHEAD`] places on is fetched into the cache meanwhile.
+    /// through memory, without a store and a reload per pair). With `AHEAD` the position and
+    /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
+    /// meanwhile: every candidate reads both, most do not touch and read nothing else.
     #[inline]
     fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool, const AHEAD: bool>(
         &self,
@@ -933,6 +934,7 @@ impl PairCtx<'_> {
         for (k, pr) in pairs.iter().enumerate() {
             if AHEAD && let Some(next) = pairs.get(k + PREFETCH_AHEAD) {
                 prefetch(&ctx.b.pos[next[1] as usize]);
+                prefetch(&ctx.b.radius[next[1] as usize]);
             }
             let (a, b) = (pr[0] as usize, pr[1] as usize);
             let mut hist = if FRICTION { hist_out[k] } else { History::default() };

@@ -138,8 +138,9 @@ pub struct Parallelism {
     pub min_pairs: usize,
     /// ... or this many particles.
     pub min_particles: usize,
-    /// From this many particles the pair kernel asks for the position of the pair 32 places on
-    /// while it computes this one (a scene whose positions are far beyond a core's cache).
+    /// From this many particles the pair kernel asks for the position and radius of the I of
+    /// the pair 32 places on while it computes this one (a scene whose positions are far beyond
+    /// a core's cache).
     pub prefetch_from: usize,
 }
 
@@ -153,8 +154,10 @@ impl Parallelism {
 
 impl Default for Parallelism {
     /// Measured on 2 cores (settle-N, force blocks balanced by pairs): threads lose at 4096
-    /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching took 5–8 % off
-    /// settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11 (612) 6 %.
+    /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching the positions took
+    /// 5–8 % off settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11
+    /// (612) 6 %; the radii too took another 15–20 % off settle-10⁶'s pair pass and cost
+    /// settle-64000's 4 %.
     fn default() -> Self {
         Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000 }
     }
