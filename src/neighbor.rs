@@ -28,8 +28,13 @@ use rayon::prelude::*;
 /// than one a thread evens out the cost per particle).
 const SEARCH_TASKS_PER_THREAD: usize = 4;
 
-/// Particles (consecutive storage indices) per force block of a large scene.
-pub const FORCE_BLOCK: usize = 4096;
+/// Particles (consecutive storage indices) per force block of a large scene: 16 blocks at 10⁶.
+/// A pair whose I lies past its P's block takes the second pass (its force stored, then added
+/// block by block), so a block should span the pairs' reach in memory: in a scene sorted by
+/// cell a layer of cells (~9000 particles at 10⁶). Blocks of 4096 had made most pairs between
+/// layers cross pairs; 65536 took 7 % off settle-64000's steps (blocks of 8000 there) and
+/// ~45 % off settle-10⁶'s pair pass; a scene of 10⁶ still has a block for each of 16 threads.
+pub const FORCE_BLOCK: usize = 65536;
 
 /// Make `v`'s capacity fit a length `len` to come: at least `len`, grown to `len` + 1/8
 /// rather than doubled, and given back (the contents past that cut) when more than a quarter
