@@ -1148,6 +1148,8 @@ mod tests {
     #[test]
     fn force_blocks_grow_with_the_scene() {
         assert_eq!((force_block(1), force_block(8000), force_block(1 << 20)), (1024, 1024, FORCE_BLOCK));
+        // an eighth of a mid-size scene: up to 32768 particles the blocks of the 4096 cap
+        assert_eq!((force_block(32768), force_block(64000), FORCE_BLOCK), (4096, 8000, 65536));
     }
 
     #[test]
