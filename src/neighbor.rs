@@ -32,8 +32,9 @@ const SEARCH_TASKS_PER_THREAD: usize = 4;
 /// A pair whose I lies past its P's block takes the second pass (its force stored, then added
 /// block by block), so a block should span the pairs' reach in memory: in a scene sorted by
 /// cell a layer of cells (~9000 particles at 10⁶). Blocks of 4096 had made most pairs between
-/// layers cross pairs; 65536 took 7 % off settle-64000's steps (blocks of 8000 there) and
-/// ~45 % off settle-10⁶'s pair pass; a scene of 10⁶ still has a block for each of 16 threads.
+/// layers cross pairs; raising the cap to 65536 took 7 % off settle-64000's steps (blocks of
+/// 8000 there) and ~45 % off settle-10⁶'s pair pass; a scene of 10⁶ still has a block for each
+/// of 16 threads.
 pub const FORCE_BLOCK: usize = 65536;
 
 /// Make `v`'s capacity fit a length `len` to come: at least `len`, grown to `len` + 1/8
@@ -1148,7 +1149,8 @@ mod tests {
     #[test]
     fn force_blocks_grow_with_the_scene() {
         assert_eq!((force_block(1), force_block(8000), force_block(1 << 20)), (1024, 1024, FORCE_BLOCK));
-        // an eighth of a mid-size scene: up to 32768 particles the blocks of the 4096 cap
+        // an eighth of a mid-size scene: up to 32768 particles the blocks are those of the
+        // former cap of 4096
         assert_eq!((force_block(32768), force_block(64000), FORCE_BLOCK), (4096, 8000, 65536));
     }
 
