@@ -156,8 +156,8 @@ impl Default for Parallelism {
     /// Measured on 2 cores (settle-N, force blocks balanced by pairs): threads lose at 4096
     /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching the positions took
     /// 5–8 % off settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11
-    /// (612) 6 %; the radii too took another 15–20 % off settle-10⁶'s pair pass and cost
-    /// settle-64000's 4 %.
+    /// (612) 6 %; prefetching the radii too took another 15–20 % off settle-10⁶'s pair pass and
+    /// would cost settle-64000's 4 %.
     fn default() -> Self {
         Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000 }
     }
