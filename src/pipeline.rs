@@ -32,7 +32,7 @@ use crate::neighbor::snug;
 use crate::parallel;
 use crate::simulation::{Model, Simulation, WallContact};
 use crate::species::ContactParams;
-use crate::walls::{Wall, WithDistance};
+use crate::walls::{Gap, Wall, WithDistance};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -577,7 +577,7 @@ impl Simulation {
         if !lists_ok {
             for i in 0..n {
                 for (wi, wall) in self.walls.iter().enumerate() {
-                    let found = wall.contact(&ctx.b.pos[i], ctx.b.radius[i]);
+                    let found = wall.gap(&ctx.b.pos[i], ctx.b.radius[i]);
                     ctx.add::<FRICTION, RECORD>(&mut sink, i, On::new(wi, wall), found);
                 }
             }
@@ -599,7 +599,7 @@ impl Simulation {
         for &i in &nb.wrapped_list {
             let i = i as usize;
             for (wi, wall) in self.walls.iter().enumerate() {
-                let found = wall.contact(&ctx.b.pos[i], ctx.b.radius[i]);
+                let found = wall.gap(&ctx.b.pos[i], ctx.b.radius[i]);
                 ctx.add::<FRICTION, RECORD>(&mut sink, i, On::new(wi, wall), found);
             }
         }
@@ -1006,9 +1006,9 @@ impl PairCtx<'_> {
         if d2 >= rs * rs || d2 == 0.0 {
             return None;
         }
-        let dist = d2.sqrt();
-        // one division: n = d (1/|d|)
-        let n = d * (1.0 / dist);
+        // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
+        let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
+        let inv_dist = dist * inv_d2;
         let overlap = rs - dist;
         let (sa, sb) = (self.b.species[a], self.b.species[b] as usize);
         let (kn, gn) = self.laws.normal(sa, sb, || {
@@ -1016,15 +1016,19 @@ impl PairCtx<'_> {
             2.0 * ma * mb / (ma + mb)
         });
         if !FRICTION {
-            let vn = (self.b.vel[a] - self.b.vel[b]).dot(&n);
-            return Some((n * normal::force(kn, gn, overlap, vn), [Vec3::zeros(); 2]));
+            // v_n = (v_a − v_b)·d/|d| and F = f_n n = d (f_n/|d|): the products with d do not
+            // wait for the square root
+            let vn = (self.b.vel[a] - self.b.vel[b]).dot(&d) * inv_dist;
+            return Some((d * (normal::force(kn, gn, overlap, vn) * inv_dist), [Vec3::zeros(); 2]));
         }
+        let n = d * inv_dist;
         let xa = self.b.pos[a];
         let xb = xa - d; // image of b next to a
         let cp = xa - n * (ra - 0.5 * overlap);
         let (wa, wb) = (self.b.ang_vel[a], self.b.ang_vel[b]);
         let v_rel = self.b.vel[a] + wa.cross(&(cp - xa)) - self.b.vel[b] - wb.cross(&(cp - xb));
-        let vn = v_rel.dot(&n);
+        // as without friction, so that the normal force is the same where friction adds nothing
+        let vn = v_rel.dot(&d) * inv_dist;
         let fnm = normal::force(kn, gn, overlap, vn);
         let kin = friction::Kinematics {
             normal: n,
@@ -1036,7 +1040,7 @@ impl PairCtx<'_> {
             r_eff: ra * rb / rs,
         };
         let (ft, tau_c) = friction::apply(self.laws.get(sa, sb), hist, &kin, fnm.abs(), self.dt);
-        let f = n * fnm + ft;
+        let f = d * (fnm * inv_dist) + ft;
         Some((f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)]))
     }
 }
@@ -1315,7 +1319,7 @@ struct WallRun<'a, 'b, const FRICTION: bool, const RECORD: bool> {
 impl<const FRICTION: bool, const RECORD: bool> WithDistance for WallRun<'_, '_, FRICTION, RECORD> {
     type Out = ();
     #[inline]
-    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<Gap> + Sync) {
         let WallRun { ctx, sink, to, candidates, wrapped } = self;
         // the per-particle arrays cut to one length: one bounds check on i covers them all
         let ctx = &WallCtx { b: ctx.b.same_length(), ..*ctx };
@@ -1362,13 +1366,7 @@ impl WallCtx<'_> {
     /// The contact of particle i with wall `to`, if `found` (distance, normal into the wall):
     /// its force and torque added to the particle, and the contact recorded with `RECORD`.
     #[inline(always)]
-    fn add<const FRICTION: bool, const RECORD: bool>(
-        &self,
-        sink: &mut WallSink,
-        i: usize,
-        to: On,
-        found: Option<(f64, Vec3)>,
-    ) {
+    fn add<const FRICTION: bool, const RECORD: bool>(&self, sink: &mut WallSink, i: usize, to: On, found: Option<Gap>) {
         let Some(found) = found else { return };
         let w = if FRICTION { self.b.ang_vel[i] } else { Vec3::zeros() };
         let mut unrecorded;
@@ -1387,32 +1385,34 @@ impl WallCtx<'_> {
         }
     }
 
-    /// The contact of particle i (angular velocity w) with wall `to` at distance `dist` along the
-    /// normal `nw` into the wall. Without friction ω × (c − x) is normal to n and cannot change
-    /// f_n, so w is not used.
+    /// The contact of particle i (angular velocity w) with wall `to` across `gap` (distance d,
+    /// normal n_w = m s into the wall). Without friction ω × (c − x) is normal to n and cannot
+    /// change f_n, so w is not used.
     #[inline(always)]
     fn contact<const FRICTION: bool>(
         &self,
         wc: &mut WallContact,
         i: usize,
         On { wi, wall, moving }: On,
-        (dist, nw): (f64, Vec3),
+        gap: Gap,
         w: Vec3,
     ) {
         let (x, v) = (self.b.pos[i], self.b.vel[i]);
         let r = self.b.radius[i];
-        let n = -nw;
-        let overlap = r - dist;
+        let n = -gap.normal();
+        let overlap = r - gap.distance;
         let (kn, gn) = self.laws.normal(self.b.species[i], wall.species, || 2.0 * self.b.mass[i]);
         let cp = x - n * (r - 0.5 * overlap);
         let v = if FRICTION { v + w.cross(&(cp - x)) } else { v };
         // a wall at rest has no material velocity to subtract
         let v_rel = if moving { v - wall.velocity_at(&cp) } else { v };
-        let vn = v_rel.dot(&n);
+        // v_n = v_rel·n = −(v_rel·m) s and F = f_n n = m (−f_n s): as for a pair, the products
+        // with m do not wait for s (the same numbers where s = 1)
+        let vn = -v_rel.dot(&gap.along) * gap.scale;
         let fnm = normal::force(kn, gn, overlap, vn);
         wc.particle = i as u32;
         wc.wall = wi as u32;
-        wc.force = n * fnm;
+        wc.force = gap.along * (-fnm * gap.scale);
         wc.contact_point = cp;
         wc.overlap = overlap;
         wc.normal = n;

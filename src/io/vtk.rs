@@ -21,6 +21,7 @@
 use crate::error::{Error, Result};
 use crate::math::Vec3;
 use crate::simulation::Simulation;
+use crate::walls::axisymmetric::any_perpendicular;
 use crate::walls::intersection::{clip, plane_in_box};
 use crate::walls::{Axisymmetric, Wall, WallShape};
 use std::collections::HashMap;
@@ -295,12 +296,6 @@ fn clip_line(q0: &[f64; 2], d: &[f64; 2], bounds: &[([f64; 2], f64)], range: [f6
         }
     }
     Some([t0, t1])
-}
-
-/// A unit vector perpendicular to the unit vector a.
-fn any_perpendicular(a: &Vec3) -> Vec3 {
-    let t = if a.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-    a.cross(&t).normalize()
 }
 
 /// The eight corners of the box [lo, hi].

@@ -4,9 +4,10 @@
 //!
 //! For a particle at x: p = x − o, z = p·a, ρ = p − z a, r = |ρ|; the profile gives distance d and
 //! normal (n_r, ·, n_z) at (r, 0, z), mapped back as n = n_r ρ/r + n_z a. For a cylinder (one
-//! face, normal (1, 0, 0), at R) that is d = R − r and n = ρ/r, computed so: the same numbers for
-//! finite positions, with fewer operations.
+//! face, normal (1, 0, 0), at R) that is d = R − r and n = ρ/r, computed so: the same contacts
+//! and distances for finite positions, and the normal to rounding, with fewer operations.
 
+use super::Gap;
 use super::intersection::Polytope;
 use crate::math::Vec3;
 
@@ -20,8 +21,13 @@ pub struct Axisymmetric {
 
 impl Axisymmetric {
     /// Distance and normal of a particle at x with interaction radius r.
-    #[inline(always)]
     pub fn distance(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
+        self.gap(origin, axis, x, r).map(|g| (g.distance, g.normal()))
+    }
+
+    /// [`Axisymmetric::distance`] as a [`Gap`]: a cylinder's is ρ and 1/|ρ|.
+    #[inline(always)]
+    pub fn gap(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<Gap> {
         let p = x - origin;
         let z = p.dot(axis);
         let rho = p - axis * z;
@@ -37,18 +43,26 @@ impl Axisymmetric {
             if inner > 0.0 && rho2 < inner * inner * (1.0 - 1e-12) {
                 return None;
             }
-            let rn = rho2.sqrt();
+            // 1/|ρ| = |ρ| · 1/|ρ|²: the square root and the division run side by side
+            let (rn, inv_rho2) = (rho2.sqrt(), 1.0 / rho2);
             let d = radius - rn;
-            return (d < r).then(|| (d, if rn > 0.0 { rho / rn } else { any_perpendicular(axis) }));
+            return (d < r).then(|| {
+                if rn > 0.0 {
+                    Gap { distance: d, along: rho, scale: rn * inv_rho2 }
+                } else {
+                    Gap::unit(d, any_perpendicular(axis))
+                }
+            });
         }
         let rn = rho2.sqrt();
         let (d, n) = self.profile.distance(&Vec3::new(rn, 0.0, z), r)?;
         let radial = if rn > 0.0 { rho / rn } else { any_perpendicular(axis) };
-        Some((d, radial * n.x + axis * n.z))
+        Some(Gap::unit(d, radial * n.x + axis * n.z))
     }
 }
 
-fn any_perpendicular(a: &Vec3) -> Vec3 {
+/// A unit vector normal to the unit vector a.
+pub fn any_perpendicular(a: &Vec3) -> Vec3 {
     let t = if a.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
     a.cross(&t).normalize()
 }
@@ -80,9 +94,10 @@ mod tests {
         Some((d, rho / rn * n.x + axis * n.z))
     }
 
-    /// For a cylinder (with its test on |ρ|² before the square root) the shortcut gives what the
-    /// general formula gives, right at the edge of reach (R − r) too, about the z axis and about
-    /// a tilted one; a cone takes the general path.
+    /// For a cylinder (with its test on |ρ|² before the square root) the shortcut finds the
+    /// contacts and distances the general formula finds, right at the edge of reach (R − r) too,
+    /// and the normal to rounding, about the z axis and about a tilted one; a cone takes the
+    /// general path.
     #[test]
     fn the_shortcut_of_a_cylinder_gives_the_general_formula() {
         let mut cylinder = Polytope::default();
@@ -108,7 +123,11 @@ mod tests {
                     let phi = k as f64 * 0.7;
                     let x = o + Vec3::new(rn * phi.cos(), rn * phi.sin(), 0.26 + k as f64 * 1e-5);
                     let got = a.distance(&o, &axis, &x, r);
-                    assert_eq!(got, general(&a, &o, &axis, &x, r), "|ρ| = {rn}, axis {axis:?}");
+                    let want = general(&a, &o, &axis, &x, r);
+                    assert_eq!(got.map(|g| g.0), want.map(|w| w.0), "|ρ| = {rn}, axis {axis:?}");
+                    if let (Some((_, n)), Some((_, m))) = (got, want) {
+                        assert!((n - m).norm() < 1e-15, "|ρ| = {rn}, axis {axis:?}: {n:?} against {m:?}");
+                    }
                     seen[usize::from(got.is_some())] += 1;
                 }
             }

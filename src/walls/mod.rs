@@ -20,10 +20,35 @@ pub use axisymmetric::Axisymmetric;
 pub use intersection::Polytope;
 use rayon::prelude::*;
 
-/// Work that needs a wall's distance function d(x, r) → (d, n) (see [`Wall::with_distance`]).
+/// Where a wall is from a particle centre: the signed distance d and the unit normal n from the
+/// particle into the wall, given as n = m s with m along n and s > 0. A cylinder gives m = ρ and
+/// s = 1/|ρ|, so that what needs only n·v or f n waits for no division; other walls m = n, s = 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gap {
+    pub distance: f64,
+    pub along: Vec3,
+    pub scale: f64,
+}
+
+impl Gap {
+    /// A gap with the unit normal itself.
+    #[inline(always)]
+    pub fn unit(distance: f64, normal: Vec3) -> Self {
+        Gap { distance, along: normal, scale: 1.0 }
+    }
+
+    /// The unit normal n = m s.
+    #[inline(always)]
+    pub fn normal(&self) -> Vec3 {
+        self.along * self.scale
+    }
+}
+
+/// Work that needs a wall's distance function x, r → the [`Gap`] where d < r (see
+/// [`Wall::with_distance`]).
 pub trait WithDistance {
     type Out;
-    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) -> Self::Out;
+    fn run(self, distance: impl Fn(&Vec3, f64) -> Option<Gap> + Sync) -> Self::Out;
 }
 
 /// The geometry of a wall.
@@ -114,10 +139,16 @@ impl Wall {
     /// with interaction radius r; `None` when d ≥ r (no contact).
     #[inline]
     pub fn contact(&self, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
+        self.gap(x, r).map(|g| (g.distance, g.normal()))
+    }
+
+    /// [`Wall::contact`] as a [`Gap`].
+    #[inline]
+    pub fn gap(&self, x: &Vec3, r: f64) -> Option<Gap> {
         struct At<'a>(&'a Vec3, f64);
         impl WithDistance for At<'_> {
-            type Out = Option<(f64, Vec3)>;
-            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) -> Self::Out {
+            type Out = Option<Gap>;
+            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<Gap> + Sync) -> Self::Out {
                 distance(self.0, self.1)
             }
         }
@@ -137,7 +168,7 @@ impl Wall {
         }
         impl WithDistance for Near<'_> {
             type Out = ();
-            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<(f64, Vec3)> + Sync) {
+            fn run(self, distance: impl Fn(&Vec3, f64) -> Option<Gap> + Sync) {
                 let Near { pos, radius, reach, parallel, out } = self;
                 let (radius, reach) = (&radius[..pos.len()], &reach[..pos.len()]);
                 let near = |i: &u32| distance(&pos[*i as usize], radius[*i as usize] + reach[*i as usize]).is_some();
@@ -162,20 +193,20 @@ impl Wall {
         match &self.shape {
             WallShape::Infinite { normal } => job.run(
                 #[inline(always)]
-                |x, r| infinite::distance(normal, o, x, r),
+                |x, r| infinite::distance(normal, o, x, r).map(|(d, n)| Gap::unit(d, n)),
             ),
             WallShape::Intersection(p) => {
                 let q = &self.orientation;
                 job.run(
                     #[inline(always)]
-                    |x, r| p.distance(&q.rotate_back(x - o), r).map(|(d, n)| (d, q.rotate(n))),
+                    |x, r| p.distance(&q.rotate_back(x - o), r).map(|(d, n)| Gap::unit(d, q.rotate(n))),
                 )
             }
             WallShape::Axisymmetric(a) => {
                 let axis = self.orientation.axis();
                 job.run(
                     #[inline(always)]
-                    |x, r| a.distance(o, &axis, x, r),
+                    |x, r| a.gap(o, &axis, x, r),
                 )
             }
         }
