@@ -19,7 +19,7 @@
 //! the reader ParaView uses: arrays, types, FieldData and polygon areas as written.)
 
 use crate::error::{Error, Result};
-use crate::math::Vec3;
+use crate::math::{Vec3, format};
 use crate::simulation::Simulation;
 use crate::walls::axisymmetric::any_perpendicular;
 use crate::walls::intersection::{clip, plane_in_box};
@@ -567,7 +567,9 @@ fn push_num(out: &mut String, x: f64) {
     if x == 0.0 {
         out.push('0');
     } else if (1e-5..1e16).contains(&x.abs()) {
-        let _ = write!(out, "{x}");
+        // the digits of `{x}`, from ryu (in this range [`format::write_exact`] writes fixed
+        // notation, as `{x}` does)
+        format::write_exact(out, x);
     } else {
         let _ = write!(out, "{x:e}");
     }

@@ -208,11 +208,14 @@ fn non_finite(x: f64) -> Option<&'static str> {
 fn push_exponent(out: &mut String, exp: i32) {
     out.push('e');
     out.push(if exp < 0 { '-' } else { '+' });
+    // at least two digits, as C prints them (an f64's decimal exponent has at most three)
     let a = exp.unsigned_abs();
-    if a < 10 {
-        out.push('0');
+    let digit = |d: u32| char::from(b'0' + (d % 10) as u8);
+    if a >= 100 {
+        out.push(digit(a / 100));
     }
-    out.push_str(&a.to_string());
+    out.push(digit(a / 10));
+    out.push(digit(a));
 }
 
 /// Parse a number as C++ `operator>>` would accept it (also `nan`, `inf`, `1e-3`, `+2`).

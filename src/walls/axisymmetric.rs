@@ -19,6 +19,46 @@ pub struct Axisymmetric {
     pub displayed_segments: Vec<f64>,
 }
 
+/// The axis of revolution a: splits p into z = p·a and ρ = p − z a.
+pub trait Axis: Copy {
+    fn vector(&self) -> Vec3;
+    fn split(&self, p: &Vec3) -> (f64, Vec3);
+}
+
+impl Axis for Vec3 {
+    #[inline(always)]
+    fn vector(&self) -> Vec3 {
+        *self
+    }
+    #[inline(always)]
+    fn split(&self, p: &Vec3) -> (f64, Vec3) {
+        let z = p.dot(self);
+        (z, p - self * z)
+    }
+}
+
+/// The z axis: z = p_z and ρ = (p_x, p_y, 0), what the general split gives for a = (0, 0, 1),
+/// without its products.
+#[derive(Clone, Copy, Debug)]
+pub struct AboutZ;
+
+impl Axis for AboutZ {
+    #[inline(always)]
+    fn vector(&self) -> Vec3 {
+        Vec3::z()
+    }
+    #[inline(always)]
+    fn split(&self, p: &Vec3) -> (f64, Vec3) {
+        (p.z, Vec3::new(p.x, p.y, 0.0))
+    }
+}
+
+/// Whether an axis is the z axis up to the rounding of an orientation quaternion (the axis of
+/// a wall set to (0, 0, 1) comes back as (2.2·10⁻¹⁶, 0, 1 − 2.2·10⁻¹⁶)).
+pub fn is_z(axis: &Vec3) -> bool {
+    (axis - Vec3::z()).norm_squared() < 1e-28
+}
+
 impl Axisymmetric {
     /// Distance and normal of a particle at x with interaction radius r.
     pub fn distance(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<(f64, Vec3)> {
@@ -27,10 +67,8 @@ impl Axisymmetric {
 
     /// [`Axisymmetric::distance`] as a [`Gap`]: a cylinder's is ρ and 1/|ρ|.
     #[inline(always)]
-    pub fn gap(&self, origin: &Vec3, axis: &Vec3, x: &Vec3, r: f64) -> Option<Gap> {
-        let p = x - origin;
-        let z = p.dot(axis);
-        let rho = p - axis * z;
+    pub fn gap(&self, origin: &Vec3, axis: &impl Axis, x: &Vec3, r: f64) -> Option<Gap> {
+        let (z, rho) = axis.split(&(x - origin));
         let rho2 = rho.norm_squared();
         if let [face] = &self.profile.faces[..]
             && face.normal == Vec3::x()
@@ -50,14 +88,14 @@ impl Axisymmetric {
                 if rn > 0.0 {
                     Gap { distance: d, along: rho, scale: rn * inv_rho2 }
                 } else {
-                    Gap::unit(d, any_perpendicular(axis))
+                    Gap::unit(d, any_perpendicular(&axis.vector()))
                 }
             });
         }
         let rn = rho2.sqrt();
         let (d, n) = self.profile.distance(&Vec3::new(rn, 0.0, z), r)?;
-        let radial = if rn > 0.0 { rho / rn } else { any_perpendicular(axis) };
-        Some(Gap::unit(d, radial * n.x + axis * n.z))
+        let radial = if rn > 0.0 { rho / rn } else { any_perpendicular(&axis.vector()) };
+        Some(Gap::unit(d, radial * n.x + axis.vector() * n.z))
     }
 }
 
@@ -70,6 +108,13 @@ pub fn any_perpendicular(a: &Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_z_axis_of_a_quaternion_counts_as_z() {
+        let axis = crate::math::Quat::from_normal(Vec3::z()).axis();
+        assert!(is_z(&axis), "{axis:?}");
+        assert!(!is_z(&Vec3::new(1e-9, 0.0, 1.0).normalize()) && !is_z(&Vec3::x()));
+    }
 
     #[test]
     fn cylinder_pushes_inwards() {
@@ -97,7 +142,8 @@ mod tests {
     /// For a cylinder (with its test on |ρ|² before the square root) the shortcut finds the
     /// contacts and distances the general formula finds, right at the edge of reach (R − r) too,
     /// and the normal to rounding, about the z axis and about a tilted one; a cone takes the
-    /// general path.
+    /// general path. About the z axis, [`AboutZ`] gives what the general split gives, bit for
+    /// bit.
     #[test]
     fn the_shortcut_of_a_cylinder_gives_the_general_formula() {
         let mut cylinder = Polytope::default();
@@ -124,6 +170,9 @@ mod tests {
                     let x = o + Vec3::new(rn * phi.cos(), rn * phi.sin(), 0.26 + k as f64 * 1e-5);
                     let got = a.distance(&o, &axis, &x, r);
                     let want = general(&a, &o, &axis, &x, r);
+                    if axis == Vec3::z() {
+                        assert_eq!(a.gap(&o, &AboutZ, &x, r), a.gap(&o, &axis, &x, r), "|ρ| = {rn}");
+                    }
                     assert_eq!(got.map(|g| g.0), want.map(|w| w.0), "|ρ| = {rn}, axis {axis:?}");
                     if let (Some((_, n)), Some((_, m))) = (got, want) {
                         assert!((n - m).norm() < 1e-15, "|ρ| = {rn}, axis {axis:?}: {n:?} against {m:?}");

@@ -204,10 +204,17 @@ impl Wall {
             }
             WallShape::Axisymmetric(a) => {
                 let axis = self.orientation.axis();
-                job.run(
-                    #[inline(always)]
-                    |x, r| a.gap(o, &axis, x, r),
-                )
+                if axisymmetric::is_z(&axis) {
+                    job.run(
+                        #[inline(always)]
+                        |x, r| a.gap(o, &axisymmetric::AboutZ, x, r),
+                    )
+                } else {
+                    job.run(
+                        #[inline(always)]
+                        |x, r| a.gap(o, &axis, x, r),
+                    )
+                }
             }
         }
     }
