@@ -1016,8 +1016,8 @@ impl PairCtx<'_> {
             2.0 * ma * mb / (ma + mb)
         });
         if !FRICTION {
-            // v_n = (v_a − v_b)·d/|d| and F = f_n n = d (f_n/|d|): the products with d do not
-            // wait for the square root
+            // v_n = (v_a − v_b)·d/|d| and F = f_n n = d (f_n/|d|): the dot product with d waits
+            // for no square root, and after it only multiplications do
             let vn = (self.b.vel[a] - self.b.vel[b]).dot(&d) * inv_dist;
             return Some((d * (normal::force(kn, gn, overlap, vn) * inv_dist), [Vec3::zeros(); 2]));
         }

@@ -22,7 +22,8 @@ use rayon::prelude::*;
 
 /// Where a wall is from a particle centre: the signed distance d and the unit normal n from the
 /// particle into the wall, given as n = m s with m along n and s > 0. A cylinder gives m = ρ and
-/// s = 1/|ρ|, so that what needs only n·v or f n waits for no division; other walls m = n, s = 1.
+/// s = 1/|ρ|, so that the products with m in n·v and f n wait for neither the square root nor the
+/// division; other walls m = n, s = 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gap {
     pub distance: f64,
@@ -205,15 +206,9 @@ impl Wall {
             WallShape::Axisymmetric(a) => {
                 let axis = self.orientation.axis();
                 if axisymmetric::is_z(&axis) {
-                    job.run(
-                        #[inline(always)]
-                        |x, r| a.gap(o, &axisymmetric::AboutZ, x, r),
-                    )
+                    revolve(job, a, o, axisymmetric::AboutZ)
                 } else {
-                    job.run(
-                        #[inline(always)]
-                        |x, r| a.gap(o, &axis, x, r),
-                    )
+                    revolve(job, a, o, axis)
                 }
             }
         }
@@ -250,6 +245,15 @@ impl Wall {
             *normal = self.orientation.axis();
         }
     }
+}
+
+/// `job` with the distance function of the solid of revolution `a` about `axis` through `o`.
+#[inline(always)]
+fn revolve<J: WithDistance>(job: J, a: &Axisymmetric, o: &Vec3, axis: impl axisymmetric::Axis + Sync) -> J::Out {
+    job.run(
+        #[inline(always)]
+        |x, r| a.gap(o, &axis, x, r),
+    )
 }
 
 #[cfg(test)]
