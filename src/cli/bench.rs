@@ -1,6 +1,11 @@
 //! `dem bench [SCENE…] [--threads N[,N…]]`: the benchmark scenes, each in its own process so its peak
-//! memory is its own. Scenes: `settle-N` (shared/bench/settle.md, N a cube such as 1000, 8000,
-//! 64000; `examples/settle.rhai`), `t11` (tutorial 11 with its own output files), or a script path.
+//! memory is its own. Scenes: `settle-N` (shared/bench/settle.md, dilute and frictionless, N a cube
+//! such as 1000, 8000, 64000; `examples/settle.rhai`), `chute-N` (shared/bench/chute.md, dense,
+//! frictional and rotating, N = 8000 or 64000 or any other; `examples/chute.rhai`), `t11`
+//! (tutorial 11 with its own output files), or a script path.
+//! A scene whose script defines `develop` (chute-N) is first stepped that many steps untimed, and
+//! the developed state is cached as a restart file (and a `.data` file for the peer codes) in
+//! `--cache DIR`; later runs start from it. A script's `steps` sets the timed steps.
 //! Prints particle-steps per second, ns per particle-step, contacts per particle, peak memory and
 //! bytes per particle (`B/particle`: the peak above the process's start; `w/o pairs`: less the
 //! memory held for the `pairs/p` candidate pairs of the neighbour list at the end, which grows
@@ -16,13 +21,15 @@ use std::process::Command;
 
 /// The settle-N scene, built into the binary.
 pub const SETTLE: &str = include_str!("../../examples/settle.rhai");
+/// The chute-N scene, built into the binary.
+pub const CHUTE: &str = include_str!("../../examples/chute.rhai");
 /// Tutorial 11, built into the binary.
 pub const TUTORIAL11: &str = include_str!("../../scripts/tutorial11.rhai");
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Scenes: settle-1000, settle-8000, settle-64000 (any cube), t11, or a script path
-    /// [default: settle-1000 settle-8000 settle-64000 t11]
+    /// Scenes: settle-1000, settle-8000, settle-64000 (any cube), chute-8000, chute-64000 (any N),
+    /// t11, or a script path [default: settle-1000 settle-8000 settle-64000 chute-8000 t11]
     pub scenes: Vec<String>,
     /// Threads for the force loop (default: all cores). Several (`1,2`) run one after the other
     /// in each round, and each one's speed-up over the first is the median of the rounds' ratios
@@ -38,6 +45,10 @@ pub struct BenchArgs {
     /// shared machine one run can be far off)
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub repeat: usize,
+    /// Where developed states are cached (`NAME-HASH.restart` and `.data`, keyed by the script and
+    /// its settings) [default: dem-bench-cache in the temporary directory]
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
     /// Run one scene in this process and print its result line (used by the parent)
     #[arg(long, hide = true)]
     pub child: bool,
@@ -47,6 +58,7 @@ pub struct BenchArgs {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BenchResult {
     pub scene: String,
+    /// Particles that move (fixed ones are not counted).
     pub particles: usize,
     pub threads: usize,
     pub steps: u64,
@@ -142,7 +154,7 @@ fn memory(key: &str) -> u64 {
 
 /// Run one scene here and measure it; then, unless `model_steps` is 0, time that many steps of
 /// the final state with the minimal and with the full model.
-pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<BenchResult, String> {
+pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path) -> Result<BenchResult, String> {
     let baseline = memory("VmRSS:");
     let out = std::env::temp_dir().join(format!("dem-bench-{}-{scene}", std::process::id()));
     let (file, source, overrides, with_output) = if let Some(n) = scene.strip_prefix("settle-") {
@@ -152,6 +164,12 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
             return Err(format!("settle-N needs a cube N (1000, 8000, 64000, ...), got {n}"));
         }
         ("examples/settle.rhai".to_string(), SETTLE.to_string(), vec![("n".to_string(), side.to_string())], false)
+    } else if let Some(n) = scene.strip_prefix("chute-") {
+        match n.parse::<u64>() {
+            Ok(n) if n >= 100 => {}
+            _ => return Err(format!("chute-N needs a number of flowing particles of at least 100, got '{scene}'")),
+        }
+        ("examples/chute.rhai".to_string(), CHUTE.to_string(), vec![("n".to_string(), n.to_string())], false)
     } else if scene == "t11" {
         ("scripts/tutorial11.rhai".to_string(), TUTORIAL11.to_string(), vec![], true)
     } else {
@@ -163,6 +181,13 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
         let mut host =
             ScriptHost::load_source(&file, &source, &out, &overrides, Limits::default()).map_err(|e| e.to_string())?;
         host.call("setup_initial_conditions").map_err(|e| e.to_string())?;
+        // the script's own step counts: `develop` untimed steps first, then `steps` timed ones
+        let mut constant = |name: &str| host.eval_line("bench", name).ok().and_then(|v| v.as_int().ok());
+        let develop = constant("develop").unwrap_or(0).max(0) as u64;
+        let steps = steps.or(constant("steps").map(|s| s.max(0) as u64));
+        if develop > 0 {
+            developed(&mut host, &file, &source, &overrides, develop, cache)?;
+        }
         let sim = host.simulation().clone();
         let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
         sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
@@ -184,7 +209,8 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
         let zmean = s.particles.pos.iter().map(|x| x.z).sum::<f64>() / n;
         Ok(BenchResult {
             scene: scene.to_string(),
-            particles: s.particles.len(),
+            // particle-steps count the particles that move: fixed ones cost little (chute-N's base)
+            particles: s.particles.inv_mass.iter().filter(|&&im| im != 0.0).count(),
             threads: rayon::current_num_threads(),
             steps: summary.steps,
             seconds: summary.wall_seconds,
@@ -205,6 +231,51 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64) -> Result<Be
     result
 }
 
+/// Put the state after `develop` steps of the script's initial state into the host's
+/// simulation: from `cache` if an earlier run left it there (keyed by the script's text and its
+/// settings), else by stepping (untimed, no output) and caching the result as a restart file
+/// (exact: the timed run is the same as one that went on) and a `.data` file (for the peers).
+fn developed(
+    host: &mut ScriptHost,
+    file: &str,
+    source: &str,
+    overrides: &[(String, String)],
+    develop: u64,
+    cache: &Path,
+) -> Result<(), String> {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    (source, overrides, develop).hash(&mut h);
+    let sim = host.simulation().clone();
+    let name = sim.borrow().name.clone();
+    let path = cache.join(format!("{name}-{:016x}.restart", h.finish()));
+    if path.exists() {
+        let loaded = crate::io::restart::read_file(&path).map_err(|e| e.to_string())?;
+        let mut s = sim.borrow_mut();
+        let t_max = s.time_max;
+        *s = loaded;
+        s.time_max = t_max;
+        eprintln!("  {name}: the developed state of {file} from {}", path.display());
+        return Ok(());
+    }
+    eprintln!("  {name}: developing the flow of {file} over {develop} steps (cached in {}) ...", cache.display());
+    sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
+    let mut ctl = RunControl { max_steps: Some(develop), ..Default::default() };
+    run(&sim, &mut OutputWriter::disabled(), &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(cache).map_err(|e| format!("{}: {e}", cache.display()))?;
+    let mut s = sim.borrow_mut();
+    s.sync_velocities();
+    crate::io::writer::write_atomic(&path, &crate::io::restart::to_string(&s)).map_err(|e| e.to_string())?;
+    let data = path.with_extension("data");
+    crate::io::writer::write_atomic(&data, &crate::io::data::block(&s)).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// The cache of developed states: `--cache`, or dem-bench-cache in the temporary directory.
+fn cache_dir(args: &BenchArgs) -> PathBuf {
+    args.cache.clone().unwrap_or_else(|| std::env::temp_dir().join("dem-bench-cache"))
+}
+
 /// Run each scene in a child process (so peak memory is per scene), on `threads` threads (all
 /// cores if `None`).
 fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<BenchResult, String> {
@@ -218,6 +289,7 @@ fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<Be
         cmd.args(["--steps", &s.to_string()]);
     }
     cmd.args(["--model-steps", &args.model_steps.to_string()]);
+    cmd.arg("--cache").arg(cache_dir(args));
     let out = cmd.output().map_err(|e| format!("cannot start the benchmark of {scene}: {e}"))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     stdout.lines().find_map(BenchResult::parse).ok_or_else(|| {
@@ -299,7 +371,7 @@ fn bench(args: &BenchArgs) -> i32 {
             eprintln!("--child needs a scene");
             return 2;
         };
-        return match run_scene(scene, args.steps, args.model_steps) {
+        return match run_scene(scene, args.steps, args.model_steps, &cache_dir(args)) {
             Ok(r) => {
                 println!("{}", r.line());
                 0
@@ -311,7 +383,7 @@ fn bench(args: &BenchArgs) -> i32 {
         };
     }
     let scenes: Vec<String> = if args.scenes.is_empty() {
-        ["settle-1000", "settle-8000", "settle-64000", "t11"].iter().map(|s| s.to_string()).collect()
+        ["settle-1000", "settle-8000", "settle-64000", "chute-8000", "t11"].iter().map(|s| s.to_string()).collect()
     } else {
         args.scenes.clone()
     };
