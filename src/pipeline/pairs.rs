@@ -1,0 +1,341 @@
+//! The pair pass: the contact force of every candidate pair P < I at distance d = x_P − x_I
+//! (minimum image if periodic), touching where |d| < r_P + r_I with overlap δ = r_P + r_I − |d|:
+//! F = f_n d/|d| with f_n = k δ − γ v_n and v_n = (v_P − v_I)·d/|d| ([`normal::force`]), plus
+//! the tangential spring of friction ([`friction::apply`]) and the torques of both sides. F is
+//! added to P and −F to I, in pair order, force block by force block ([`crate::neighbor`]).
+
+use super::shared::{Bodies, Laws, cut};
+use crate::boundary::MinImage;
+use crate::contact::{History, friction, normal};
+use crate::math::Vec3;
+use crate::parallel;
+use crate::simulation::Simulation;
+
+impl Simulation {
+    /// Contact forces of all candidate pairs, force block by force block (see
+    /// [`crate::neighbor`]): each block computes its own pairs and adds them to its particles,
+    /// keeping the force on I of a cross pair in the pair buffer; then each block adds the cross
+    /// pairs that reach it. Blocks run in parallel when the scene is large; the sums are the same.
+    pub(super) fn pair_pass<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool>(&mut self, mi: &MinImage) {
+        let n = self.particles.len();
+        let parallel = rayon::current_num_threads() > 1
+            && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
+        self.contacts.neighbors.ensure_blocks(n);
+        let (b, force, torque) = Bodies::split(&mut self.particles);
+        let c = &mut self.contacts;
+        let ctx = PairCtx { b, laws: Laws::new(&c.pair_table, c.table_species), mi, dt: self.time_step };
+        let nb = &c.neighbors;
+        let whole = Block {
+            first: 0,
+            force: &mut *force,
+            torque: &mut *torque,
+            pairs: &nb.pairs,
+            out: PairOut {
+                force: &mut c.pair_force,
+                touch: &mut c.pair_touch,
+                hist: &mut c.pair_hist,
+                torque: &mut c.pair_torque,
+            },
+        };
+        let blocks = nb.block_pairs.len() - 1;
+        // without cross pairs and records, no pair's result is stored
+        let store = RECORD || !nb.cross.is_empty();
+        // a scene too large for the caches waits on its partners' positions: fetch them ahead
+        let ahead = n >= self.parallel.prefetch_from;
+        let own = |b: Block| match (store, ahead) {
+            (true, false) => {
+                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, false>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (true, true) => {
+                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, true>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (false, false) => {
+                ctx.pairs::<FRICTION, PERIODIC, false, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+            (false, true) => {
+                ctx.pairs::<FRICTION, PERIODIC, false, false, true>(b.pairs, b.out, b.force, b.torque, b.first)
+            }
+        };
+        whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
+        if nb.cross.is_empty() {
+            return;
+        }
+        let (pf, pt, tq) = (&c.pair_force, &c.pair_touch, &c.pair_torque);
+        // the cross pairs that reach blocks `range`, whose particles `force` and `torque` hold
+        let cross = |range: std::ops::Range<usize>, force: &mut [Vec3], torque: &mut [Vec3]| {
+            let first = range.start * nb.block;
+            let (from, to) = (nb.cross_start[range.start] as usize, nb.cross_start[range.end] as usize);
+            for &k in &nb.cross[from..to] {
+                let k = k as usize;
+                if pt[k] {
+                    let i = nb.pairs[k][1] as usize - first;
+                    force[i] -= pf[k];
+                    if FRICTION {
+                        torque[i] += tq[k][1];
+                    }
+                }
+            }
+        };
+        // a cross pair is one addition: one run of blocks a thread, not a join a block
+        let parts = if parallel { rayon::current_num_threads().min(blocks) } else { 1 };
+        let edge = |k: usize| k * blocks / parts;
+        parallel::split_reduce(
+            (force, torque),
+            0..parts,
+            parallel,
+            &|(f, tq), r| {
+                let mid = parallel::middle(r.clone());
+                let at = (edge(mid) - edge(r.start)) * nb.block;
+                let ((fa, fb), (ta, tb)) = (f.split_at_mut(at), cut(tq, at));
+                (mid, (fa, ta), (fb, tb))
+            },
+            &|(f, tq), k| cross(edge(k)..edge(k + 1), f, tq),
+            &|(), ()| (),
+        );
+    }
+}
+
+/// One force block's share of the pair pass: its particles' forces and torques (from particle
+/// `first` on), its pairs and their buffers.
+struct Block<'a> {
+    first: usize,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    pairs: &'a [[u32; 2]],
+    out: PairOut<'a>,
+}
+
+impl<'a> Block<'a> {
+    /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), cut in halves of
+    /// about equal numbers of pairs that run side by side (with `parallel`) or one after the
+    /// other.
+    fn for_each(
+        self,
+        range: std::ops::Range<usize>,
+        size: usize,
+        starts: &[u32],
+        parallel: bool,
+        f: &(impl Fn(Block) + Sync),
+    ) {
+        let split = |b: Block<'a>, r: std::ops::Range<usize>| {
+            let mid = parallel::halve(starts, r.clone());
+            let particles = (mid * size - b.first).min(b.force.len());
+            let (left, right) = b.split(particles, (starts[mid] - starts[r.start]) as usize);
+            (mid, left, right)
+        };
+        parallel::split_reduce(self, range, parallel, &split, &|b, _| f(b), &|(), ()| ());
+    }
+
+    /// Split after `particles` particles and `pairs` pairs.
+    fn split(self, particles: usize, pairs: usize) -> (Block<'a>, Block<'a>) {
+        let (fa, fb) = self.force.split_at_mut(particles);
+        let (ta, tb) = cut(self.torque, particles);
+        let (pa, pb) = self.pairs.split_at(pairs);
+        let PairOut { force, touch, hist, torque } = self.out;
+        let (oa, ob) = force.split_at_mut(pairs);
+        let (ua, ub) = touch.split_at_mut(pairs);
+        let (ha, hb) = cut(hist, pairs);
+        let (qa, qb) = cut(torque, pairs);
+        (
+            Block {
+                first: self.first,
+                force: fa,
+                torque: ta,
+                pairs: pa,
+                out: PairOut { force: oa, touch: ua, hist: ha, torque: qa },
+            },
+            Block {
+                first: self.first + particles,
+                force: fb,
+                torque: tb,
+                pairs: pb,
+                out: PairOut { force: ob, touch: ub, hist: hb, torque: qb },
+            },
+        )
+    }
+}
+
+/// Store a torque sum (only with friction; without, torques are not touched).
+#[inline(always)]
+fn tp_store<const FRICTION: bool>(torque: &mut [Vec3], i: usize, t: Vec3) {
+    if FRICTION {
+        torque[i] = t;
+    }
+}
+
+/// The per-pair results of a force evaluation (hist and torque are empty without friction).
+struct PairOut<'a> {
+    force: &'a mut [Vec3],
+    touch: &'a mut [bool],
+    hist: &'a mut [History],
+    torque: &'a mut [[Vec3; 2]],
+}
+
+/// How many pairs ahead the pair kernel prefetches the position and radius of I from
+/// [`crate::simulation::Parallelism::prefetch_from`] particles on (16 to 64 gave the same at
+/// 10⁶ particles; 8 was too close).
+const PREFETCH_AHEAD: usize = 32;
+
+/// Ask for the cache line holding `x` without waiting for it.
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint that reads nothing into the program and cannot fault (here
+    // for the address of a live reference); SSE, which it needs, is part of every x86-64 CPU.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast::<i8>())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
+/// Read-only inputs of the pair kernel.
+#[derive(Clone, Copy)]
+struct PairCtx<'a> {
+    b: Bodies<'a>,
+    laws: Laws<'a>,
+    mi: &'a MinImage,
+    dt: f64,
+}
+
+impl PairCtx<'_> {
+    /// Contact forces of a run of pairs, added in pair order to the particles that `force` and
+    /// `torque` hold from particle `first` on: F on P, −F on I where I is among them. A pair's
+    /// force and touching flag go into `out` with `RECORD`, or where I is not among them (a
+    /// cross pair, possible with `CROSS`). The pairs are sorted by P, so P's sum is carried in
+    /// registers from its first pair to its last (the same additions in the same order as
+    /// through memory, without a store and a reload per pair). With `AHEAD` the position and
+    /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
+    /// meanwhile: every candidate reads both, most do not touch and read nothing else.
+    #[inline]
+    fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool, const AHEAD: bool>(
+        &self,
+        pairs: &[[u32; 2]],
+        out: PairOut,
+        force: &mut [Vec3],
+        torque: &mut [Vec3],
+        first: usize,
+    ) {
+        // the per-particle arrays cut to one length and the per-pair outputs to the number of
+        // pairs: one bounds check on an index then covers all the arrays it reads
+        let ctx = PairCtx { b: self.b.same_length(), ..*self };
+        let m = pairs.len();
+        let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
+        let (hist_out, torque_out) =
+            if FRICTION { (&mut out.hist[..m], &mut out.torque[..m]) } else { (out.hist, out.torque) };
+        // the particle whose sums are in (fp, tp), or none yet
+        let mut cur = usize::MAX;
+        let (mut fp, mut tp) = (Vec3::zeros(), Vec3::zeros());
+        for (k, pr) in pairs.iter().enumerate() {
+            if AHEAD && let Some(next) = pairs.get(k + PREFETCH_AHEAD) {
+                prefetch(&ctx.b.pos[next[1] as usize]);
+                prefetch(&ctx.b.radius[next[1] as usize]);
+            }
+            let (a, b) = (pr[0] as usize, pr[1] as usize);
+            let mut hist = if FRICTION { hist_out[k] } else { History::default() };
+            // b > a ≥ first; I beyond this run's particles: a cross pair, added by I's block
+            let (a_at, b_at) = (a - first, b - first);
+            let keep = RECORD || (CROSS && b_at >= force.len());
+            let Some((f, tq)) = ctx.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
+                if keep {
+                    touch[k] = false;
+                }
+                if FRICTION {
+                    hist_out[k] = History::default();
+                }
+                continue;
+            };
+            if keep {
+                touch[k] = true;
+                pair_force[k] = f;
+            }
+            if FRICTION {
+                hist_out[k] = hist;
+                torque_out[k] = tq;
+            }
+            let (a, b) = (a_at, b_at);
+            if a != cur {
+                if cur != usize::MAX {
+                    force[cur] = fp;
+                    tp_store::<FRICTION>(torque, cur, tp);
+                }
+                cur = a;
+                fp = force[a];
+                if FRICTION {
+                    tp = torque[a];
+                }
+            }
+            fp += f;
+            if FRICTION {
+                tp += tq[0];
+            }
+            // I > P: never the particle in registers
+            if b < force.len() {
+                force[b] -= f;
+                if FRICTION {
+                    torque[b] += tq[1];
+                }
+            }
+        }
+        if cur != usize::MAX {
+            force[cur] = fp;
+            tp_store::<FRICTION>(torque, cur, tp);
+        }
+    }
+
+    /// Contact force on P (= a) and torques on P and I of one pair, or `None` if not touching.
+    #[inline(always)]
+    fn pair<const FRICTION: bool, const PERIODIC: bool>(
+        &self,
+        a: usize,
+        b: usize,
+        hist: &mut History,
+    ) -> Option<(Vec3, [Vec3; 2])> {
+        let mut d = self.b.pos[a] - self.b.pos[b];
+        if PERIODIC {
+            self.mi.apply(&mut d);
+        }
+        let (ra, rb) = (self.b.radius[a], self.b.radius[b]);
+        let rs = ra + rb;
+        let d2 = d.norm_squared();
+        if d2 >= rs * rs || d2 == 0.0 {
+            return None;
+        }
+        // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
+        let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
+        let inv_dist = dist * inv_d2;
+        let overlap = rs - dist;
+        let (sa, sb) = (self.b.species[a], self.b.species[b] as usize);
+        let (kn, gn) = self.laws.normal(sa, sb, || {
+            let (ma, mb) = (self.b.mass[a], self.b.mass[b]);
+            2.0 * ma * mb / (ma + mb)
+        });
+        if !FRICTION {
+            // v_n = (v_a − v_b)·d/|d| and F = f_n n = d (f_n/|d|): the dot product with d waits
+            // for no square root, and after it only multiplications do
+            let vn = (self.b.vel[a] - self.b.vel[b]).dot(&d) * inv_dist;
+            return Some((d * (normal::force(kn, gn, overlap, vn) * inv_dist), [Vec3::zeros(); 2]));
+        }
+        let n = d * inv_dist;
+        let xa = self.b.pos[a];
+        let xb = xa - d; // image of b next to a
+        let cp = xa - n * (ra - 0.5 * overlap);
+        let (wa, wb) = (self.b.ang_vel[a], self.b.ang_vel[b]);
+        let v_rel = self.b.vel[a] + wa.cross(&(cp - xa)) - self.b.vel[b] - wb.cross(&(cp - xb));
+        // as without friction, so that the normal force is the same where friction adds nothing
+        let vn = v_rel.dot(&d) * inv_dist;
+        let fnm = normal::force(kn, gn, overlap, vn);
+        let kin = friction::Kinematics {
+            normal: n,
+            v_rel,
+            v_n: vn,
+            w_rel: wa - wb,
+            v_centres: self.b.vel[a] - self.b.vel[b],
+            distance: dist,
+            r_eff: ra * rb / rs,
+        };
+        let (ft, tau_c) = friction::apply(self.laws.get(sa, sb), hist, &kin, fnm.abs(), self.dt);
+        let f = d * (fnm * inv_dist) + ft;
+        Some((f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)]))
+    }
+}
