@@ -141,11 +141,12 @@ impl ModelReport {
     /// The one line `dem run` prints.
     pub fn line(&self) -> String {
         if self.forced_full {
-            return "model: full (forced): friction kernel with tangential history, rotation, periodic images"
+            return "model: full (forced): friction kernel with tangential history, rotation, orientations, periodic images"
                 .to_string();
         }
         if self.off.is_empty() {
-            "model: full (friction, rotation and periodic images all needed)".to_string()
+            "model: full (friction with rolling and torsion, rotation, orientations and periodic images all needed)"
+                .to_string()
         } else {
             format!("model: switched off {}", self.off.join(", "))
         }
@@ -490,6 +491,8 @@ pub fn model_report(sim: &Simulation) -> ModelReport {
     }
     if !model.friction {
         off.push("tangential springs and their history (mu = 0 for every species pair)".to_string());
+    } else if !model.rolling {
+        off.push("rolling and torsion springs (no species pair has rolling or torsion friction)".to_string());
     }
     if !model.rotation {
         off.push(
@@ -500,6 +503,9 @@ pub fn model_report(sim: &Simulation) -> ModelReport {
             }
             .to_string(),
         );
+    }
+    if model.rotation && !model.orientation {
+        off.push("orientations (no output file writes them and no callback can read them)".to_string());
     }
     if !model.periodic {
         off.push("periodic images (no periodic boundary)".to_string());

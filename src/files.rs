@@ -157,6 +157,12 @@ impl Default for OutputSettings {
 }
 
 impl OutputSettings {
+    /// Whether an output file writes the particles' orientations: the `.data` file (Euler
+    /// angles) or the restart file.
+    pub fn writes_orientations(&self) -> bool {
+        self.data.file_type != FileType::NoFile || self.restart.file_type != FileType::NoFile
+    }
+
     /// `setSaveCount(n)`: every file saves every n steps.
     pub fn set_save_count(&mut self, n: u64) {
         for f in self.all_mut() {

@@ -82,7 +82,7 @@ impl Simulation {
             let overlap = p.radius[a] + p.radius[b] - dist;
             let force = c.pair_force[k];
             let fnm = force.dot(&n);
-            let hist = c.pair_hist.get(k).copied().unwrap_or_default();
+            let hist = c.pair_hist.get(k).unwrap_or_default();
             let torque = c.pair_torque.get(k).map_or(Vec3::zeros(), |t| {
                 // τ_c = τ_P − (c − x_P) × F
                 let cp = p.pos[a] - n * (p.radius[a] - 0.5 * overlap);
@@ -184,7 +184,7 @@ impl Simulation {
                 let mut d = p.pos[a] - p.pos[b];
                 mi.apply(&mut d);
                 let overlap = p.radius[a] + p.radius[b] - d.norm();
-                let history = c.pair_hist.get(k).copied().unwrap_or_default();
+                let history = c.pair_hist.get(k).unwrap_or_default();
                 elastic += stored(p.species[a] as usize, p.species[b] as usize, overlap, &history);
                 n += 1;
             }

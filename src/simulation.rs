@@ -3,6 +3,7 @@
 
 use crate::boundary::PeriodicBoundary;
 use crate::contact::History;
+use crate::contact::friction::Springs;
 use crate::error::{Error, Result};
 use crate::files::OutputSettings;
 use crate::integrator::{Gear, Integrator};
@@ -53,23 +54,37 @@ impl WallContact {
 pub struct Model {
     /// Some species pair has a non-zero friction coefficient: tangential springs and torques.
     pub friction: bool,
-    /// Angular velocities and orientations are integrated.
+    /// Some species pair has rolling or torsion friction: those springs too (else a contact
+    /// keeps its sliding spring alone, and those laws are not compiled into the kernel).
+    pub rolling: bool,
+    /// Angular velocities are integrated.
     pub rotation: bool,
+    /// Orientations are integrated too: rotation is on and something reads them (an output file
+    /// that writes them, a script callback, the REPL: [`Simulation::orientation_observed`]). No
+    /// force on a sphere depends on its orientation.
+    pub orientation: bool,
     /// Some boundary is periodic.
     pub periodic: bool,
 }
 
 impl Model {
     /// Everything on: what [`Simulation::force_full_model`] selects.
-    pub const FULL: Model = Model { friction: true, rotation: true, periodic: true };
+    pub const FULL: Model = Model { friction: true, rolling: true, rotation: true, orientation: true, periodic: true };
 }
 
-/// `friction` or `frictionless`, then `+rotation` and `+periodic` where on (`frictionless+periodic`).
+/// `friction` or `frictionless`, then `+rolling`, `+rotation`, `+orientation` and `+periodic`
+/// where on (`frictionless+periodic`, `friction+rotation+periodic`).
 impl std::fmt::Display for Model {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(if self.friction { "friction" } else { "frictionless" })?;
+        if self.rolling {
+            f.write_str("+rolling")?;
+        }
         if self.rotation {
             f.write_str("+rotation")?;
+        }
+        if self.orientation {
+            f.write_str("+orientation")?;
         }
         if self.periodic {
             f.write_str("+periodic")?;
@@ -86,7 +101,7 @@ pub struct ContactState {
     pub pair_force: Vec<Vec3>,
     pub pair_touch: Vec<bool>,
     /// Spring history of each pair (friction only).
-    pub pair_hist: Vec<History>,
+    pub pair_hist: PairSprings,
     /// Torques on P and I of each pair (friction only).
     pub pair_torque: Vec<[Vec3; 2]>,
     /// Particle-wall contacts of the last evaluation, sorted by (particle, wall) where friction
@@ -125,8 +140,81 @@ impl ContactState {
         self.neighbors.pair_bytes()
             + self.pair_force.capacity() * size_of::<Vec3>()
             + self.pair_touch.capacity()
-            + self.pair_hist.capacity() * size_of::<History>()
+            + self.pair_hist.bytes()
             + self.pair_torque.capacity() * size_of::<[Vec3; 2]>()
+    }
+}
+
+/// The spring histories of the candidate pairs, one per pair (friction only): the sliding springs
+/// alone, or all three springs where some species pair has rolling or torsion friction
+/// ([`Model::rolling`]). The pair kernel reads and writes them as [`Springs`].
+#[derive(Clone, Debug)]
+pub enum PairSprings {
+    Sliding(Vec<Vec3>),
+    Full(Vec<History>),
+}
+
+impl Default for PairSprings {
+    fn default() -> Self {
+        PairSprings::Sliding(Vec::new())
+    }
+}
+
+impl PairSprings {
+    pub fn len(&self) -> usize {
+        match self {
+            PairSprings::Sliding(v) => v.len(),
+            PairSprings::Full(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The springs of pair `k`.
+    pub fn get(&self, k: usize) -> Option<History> {
+        match self {
+            PairSprings::Sliding(v) => v.get(k).map(Springs::history),
+            PairSprings::Full(v) => v.get(k).copied(),
+        }
+    }
+
+    /// Set the springs of pair `k` (those the store keeps).
+    pub fn set(&mut self, k: usize, h: &History) {
+        match self {
+            PairSprings::Sliding(v) => v[k] = Springs::from_history(h),
+            PairSprings::Full(v) => v[k] = *h,
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn bytes(&self) -> usize {
+        match self {
+            PairSprings::Sliding(v) => v.capacity() * std::mem::size_of::<Vec3>(),
+            PairSprings::Full(v) => v.capacity() * std::mem::size_of::<History>(),
+        }
+    }
+
+    /// Fill with `springs(k)` for pairs 0..n, keeping all three springs with `rolling` (the
+    /// memory is kept where the kind stays, else given back).
+    pub(crate) fn refill(&mut self, rolling: bool, n: usize, springs: impl Fn(usize) -> History) {
+        fn fill<H: Springs>(v: &mut Vec<H>, n: usize, springs: impl Fn(usize) -> History) {
+            v.clear();
+            crate::neighbor::snug(v, n);
+            v.extend((0..n).map(|k| H::from_history(&springs(k))));
+        }
+        match (self, rolling) {
+            (PairSprings::Sliding(v), false) => fill(v, n, springs),
+            (PairSprings::Full(v), true) => fill(v, n, springs),
+            (me, false) => *me = PairSprings::Sliding((0..n).map(|k| springs(k).sliding).collect()),
+            (me, true) => *me = PairSprings::Full((0..n).map(springs).collect()),
+        }
+    }
+
+    /// No pair (the memory is given back).
+    pub(crate) fn release(&mut self) {
+        *self = PairSprings::default();
     }
 }
 
@@ -186,6 +274,10 @@ pub struct Simulation {
     /// Use the full model (friction kernel with tangential history, rotation, periodic images)
     /// even where the scene-minimal one is exact; for comparisons and benchmarks.
     pub force_full_model: bool,
+    /// Something outside the engine reads orientations while or after it steps (a script
+    /// callback, the REPL; set it where your own code reads them): rotating particles then
+    /// integrate their orientations even where no output file writes them ([`Model::orientation`]).
+    pub orientation_observed: bool,
     pub time_max: f64,
     /// 2 or 3: the `.data` format and the domain check (`setSystemDimensions`).
     pub system_dimensions: u8,
@@ -232,6 +324,7 @@ impl Simulation {
             time_step_auto: false,
             allow_unstable: false,
             force_full_model: false,
+            orientation_observed: false,
             time_max: 1.0,
             system_dimensions: 3,
             particle_dimensions: 3,

@@ -133,6 +133,11 @@ impl ContactParams {
             && (self.sliding_friction != 0.0 || self.rolling_friction != 0.0 || self.torsion_friction != 0.0)
     }
 
+    /// Whether rolling or torsion friction acts (springs beyond the sliding one).
+    pub fn has_rolling_or_torsion(&self) -> bool {
+        self.kind.has_rolling_and_torsion() && (self.rolling_friction != 0.0 || self.torsion_friction != 0.0)
+    }
+
     /// Stiffness and dissipation acting for a collision of harmonic mean mass M (kg):
     /// (k M, γ M) under constant restitution, else (k, γ).
     pub fn effective_normal(&self, mass: f64) -> (f64, f64) {

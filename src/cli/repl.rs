@@ -478,6 +478,8 @@ fn build(
     let file = source.path.as_ref().map_or_else(|| "repl".to_string(), |p| p.display().to_string());
     let mut host = ScriptHost::load_source(&file, &source.text, out, overrides, limits).map_err(|e| e.to_string())?;
     host.call("setup_initial_conditions").map_err(|e| e.to_string())?;
+    // what is typed may read any particle's orientation between runs
+    host.interactive = true;
     let i = interrupt.clone();
     host.engine.on_progress(move |_| {
         (i.stop.load(Ordering::Relaxed) && !i.in_run.load(Ordering::Relaxed))

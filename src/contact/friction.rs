@@ -34,9 +34,60 @@ pub struct Kinematics {
     pub r_eff: f64,
 }
 
-/// Tangential force on P and contact torque τ_c on P (−τ_c on I); updates the springs.
+/// The springs a contact keeps: the sliding spring alone (a [`Vec3`], where no species has rolling
+/// or torsion friction) or all three ([`History`]). With the sliding spring alone the rolling and
+/// torsion laws are compiled out of [`apply`], and a contact stores 24 bytes, not 72.
+pub trait Springs: Copy + Default + PartialEq + Send + Sync {
+    /// Whether the rolling and torsion springs are kept.
+    const ROLLING: bool;
+    /// The springs as a [`History`] (rolling and torsion zero where not kept).
+    fn history(&self) -> History;
+    /// The kept springs of `h`.
+    fn from_history(h: &History) -> Self;
+    fn sliding(&mut self) -> &mut Vec3;
+    /// The rolling and torsion springs; only called where [`Springs::ROLLING`].
+    fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3);
+}
+
+impl Springs for Vec3 {
+    const ROLLING: bool = false;
+    fn history(&self) -> History {
+        History { sliding: *self, ..History::ZERO }
+    }
+    fn from_history(h: &History) -> Self {
+        h.sliding
+    }
+    #[inline(always)]
+    fn sliding(&mut self) -> &mut Vec3 {
+        self
+    }
+    fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3) {
+        unreachable!("a sliding spring alone has no rolling or torsion springs")
+    }
+}
+
+impl Springs for History {
+    const ROLLING: bool = true;
+    fn history(&self) -> History {
+        *self
+    }
+    fn from_history(h: &History) -> Self {
+        *h
+    }
+    #[inline(always)]
+    fn sliding(&mut self) -> &mut Vec3 {
+        &mut self.sliding
+    }
+    #[inline(always)]
+    fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3) {
+        (&mut self.rolling, &mut self.torsion)
+    }
+}
+
+/// Tangential force on P and contact torque τ_c on P (−τ_c on I); updates the springs. Rolling
+/// and torsion act only where the springs `h` keep them ([`Springs::ROLLING`]).
 #[inline]
-pub fn apply(p: &ContactParams, h: &mut History, k: &Kinematics, normal_force_abs: f64, dt: f64) -> (Vec3, Vec3) {
+pub fn apply<H: Springs>(p: &ContactParams, h: &mut H, k: &Kinematics, normal_force_abs: f64, dt: f64) -> (Vec3, Vec3) {
     let mut force = Vec3::zeros();
     let mut torque = Vec3::zeros();
     if normal_force_abs == 0.0 {
@@ -46,14 +97,15 @@ pub fn apply(p: &ContactParams, h: &mut History, k: &Kinematics, normal_force_ab
     if p.sliding_friction != 0.0 {
         let vt = k.v_rel - n * k.v_n;
         let (kt, gt) = (p.sliding_stiffness, p.sliding_dissipation);
+        let sliding = h.sliding();
         if kt != 0.0 {
-            let sv = spring_velocity(&vt, &h.sliding, k);
-            h.sliding += sv * dt;
-            let mut ft = -h.sliding * kt - vt * gt;
+            let sv = spring_velocity(&vt, sliding, k);
+            *sliding += sv * dt;
+            let mut ft = -*sliding * kt - vt * gt;
             let f2 = ft.norm_squared();
             if f2 > (p.sliding_friction_static * normal_force_abs).powi(2) {
                 ft *= p.sliding_friction * normal_force_abs / f2.sqrt();
-                h.sliding = -(ft + vt * gt) / kt;
+                *sliding = -(ft + vt * gt) / kt;
             }
             force = ft;
         } else {
@@ -66,30 +118,31 @@ pub fn apply(p: &ContactParams, h: &mut History, k: &Kinematics, normal_force_ab
             force = ft;
         }
     }
-    if p.kind.has_rolling_and_torsion() {
+    if H::ROLLING && p.kind.has_rolling_and_torsion() {
+        let (rolling, torsion) = h.rolling_torsion();
         let diameter = 2.0 * k.r_eff;
         if p.rolling_friction != 0.0 {
             let vr = -n.cross(&k.w_rel) * diameter;
-            let sv = spring_velocity(&vr, &h.rolling, k);
-            h.rolling += sv * dt;
+            let sv = spring_velocity(&vr, rolling, k);
+            *rolling += sv * dt;
             let (kr, gr) = (p.rolling_stiffness, p.rolling_dissipation);
-            let mut fr = -h.rolling * kr - vr * gr;
+            let mut fr = -*rolling * kr - vr * gr;
             let f2 = fr.norm_squared();
             if f2 > (p.rolling_friction_static * normal_force_abs).powi(2) {
                 fr *= p.rolling_friction * normal_force_abs / f2.sqrt();
-                h.rolling = -(fr + vr * gr) / kr;
+                *rolling = -(fr + vr * gr) / kr;
             }
             torque += n.cross(&fr) * diameter;
         }
         if p.torsion_friction != 0.0 {
             let vo = n * (diameter * k.w_rel.dot(&n));
-            h.torsion = n * (h.torsion + vo * dt).dot(&n);
+            *torsion = n * (*torsion + vo * dt).dot(&n);
             let (ko, go) = (p.torsion_stiffness, p.torsion_dissipation);
-            let mut fo = -h.torsion * ko - vo * go;
+            let mut fo = -*torsion * ko - vo * go;
             let f2 = fo.norm_squared();
             if f2 > (p.torsion_friction_static * normal_force_abs).powi(2) {
                 fo *= p.torsion_friction * normal_force_abs / f2.sqrt();
-                h.torsion = -(fo + vo * go) / ko;
+                *torsion = -(fo + vo * go) / ko;
             }
             torque += fo * diameter;
         }
@@ -132,13 +185,13 @@ mod tests {
             r_eff: 0.005,
         };
         // stick: |k ξ| = 100 * 1e-3 = 0.1 < 0.5 * 1
-        let (f, _) = apply(&p, &mut h, &kin, 1.0, 1e-3);
+        let (f, _) = apply::<History>(&p, &mut h, &kin, 1.0, 1e-3);
         assert!((f.x + 0.1).abs() < 1e-12);
         // slip after enough steps: force capped at μ f_n, spring consistent with the cap
         for _ in 0..10 {
-            apply(&p, &mut h, &kin, 1.0, 1e-3);
+            apply::<History>(&p, &mut h, &kin, 1.0, 1e-3);
         }
-        let (f, _) = apply(&p, &mut h, &kin, 1.0, 1e-3);
+        let (f, _) = apply::<History>(&p, &mut h, &kin, 1.0, 1e-3);
         assert!((f.norm() - 0.5).abs() < 1e-12);
         assert!((h.sliding.x * 100.0 - 0.5).abs() < 1e-12);
     }

@@ -245,7 +245,7 @@ pub fn read_data(sim: &mut Simulation, text: &str, source: &str, read_species: b
     c.pending_pair_history.clear();
     c.pair_touch.clear();
     c.pair_force.clear();
-    c.pair_hist.clear();
+    c.pair_hist.release();
     c.pair_torque.clear();
     sim.touch();
     for d in &out {

@@ -1332,8 +1332,10 @@ fn restore_contacts(sim: &mut Simulation, contacts: &[ContactIn], tail: &DemTail
                 c.pair_force[k] = ci.force * sign;
                 if friction {
                     let h = &ci.history;
-                    c.pair_hist[k] =
-                        History { sliding: h.sliding * sign, rolling: h.rolling * sign, torsion: h.torsion * sign };
+                    c.pair_hist.set(
+                        k,
+                        &History { sliding: h.sliding * sign, rolling: h.rolling * sign, torsion: h.torsion * sign },
+                    );
                     let [a, b] = c.neighbors.pairs[k];
                     let (a, b) = (a as usize, b as usize);
                     c.pair_torque[k] = match tail.pair_torques.get(&(p.id[a], p.id[b])) {

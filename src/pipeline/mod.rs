@@ -35,10 +35,11 @@ mod walls;
 
 use crate::boundary::MinImage;
 use crate::contact::History;
+use crate::contact::friction::Springs;
 use crate::error::Result;
 use crate::math::Vec3;
 use crate::neighbor::snug;
-use crate::simulation::{Model, Simulation};
+use crate::simulation::{Model, PairSprings, Simulation};
 use particles::Kinematics;
 pub use particles::SpeedStats;
 use rayon::prelude::*;
@@ -138,11 +139,15 @@ impl Simulation {
             return Model::FULL;
         }
         let ns = self.species.len();
-        let friction = (0..ns).any(|a| (0..=a).any(|b| self.species.contact(a, b).has_friction()));
+        let laws = || (0..ns).flat_map(|a| (0..=a).map(move |b| (a, b))).map(|(a, b)| self.species.contact(a, b));
+        let friction = laws().any(|c| c.has_friction());
         let spinning = self.particles.ang_vel.iter().any(|w| *w != Vec3::zeros());
+        let rotation = self.species.uses_rotation() && (friction || spinning);
         Model {
             friction,
-            rotation: self.species.uses_rotation() && (friction || spinning),
+            rolling: friction && laws().any(|c| c.has_rolling_or_torsion()),
+            rotation,
+            orientation: rotation && (self.orientation_observed || self.output.writes_orientations()),
             periodic: !self.boundaries.is_empty(),
         }
     }
@@ -238,15 +243,17 @@ impl Simulation {
         let c = &mut self.contacts;
         let p = &self.particles;
         for (k, pr) in c.neighbors.pairs.iter().enumerate() {
-            if c.pair_touch.get(k).copied().unwrap_or(false) && c.pair_hist.len() > k {
-                c.pending_pair_history.insert((p.id[pr[0] as usize], p.id[pr[1] as usize]), c.pair_hist[k]);
+            if c.pair_touch.get(k).copied().unwrap_or(false)
+                && let Some(h) = c.pair_hist.get(k)
+            {
+                c.pending_pair_history.insert((p.id[pr[0] as usize], p.id[pr[1] as usize]), h);
             }
         }
         // the list is rebuilt after the move: its memory makes room for the copies
         c.neighbors.release();
         c.pair_force = Vec::new();
         c.pair_touch = Vec::new();
-        c.pair_hist = Vec::new();
+        c.pair_hist.release();
         c.pair_torque = Vec::new();
         // wall contacts follow their particles: by id across the move, sorted by (particle,
         // wall) again after it
@@ -355,7 +362,10 @@ impl Simulation {
         let mi = MinImage::from_boundaries(&self.boundaries);
         let np = self.contacts.neighbors.pairs.len();
         let friction = self.contacts.model.friction;
-        let buffers_fit = !friction || (self.contacts.pair_hist.len() == np && self.contacts.pair_torque.len() == np);
+        let c = &self.contacts;
+        let springs_fit =
+            matches!((&c.pair_hist, c.model.rolling), (PairSprings::Sliding(_), false) | (PairSprings::Full(_), true));
+        let buffers_fit = !friction || (springs_fit && c.pair_hist.len() == np && c.pair_torque.len() == np);
         let moved = if self.phase.displacement_checked {
             self.phase.moved_far
         } else {
@@ -376,18 +386,36 @@ impl Simulation {
             (false, false) => self.wall_pass::<false, true>(),
             (false, true) => self.wall_pass::<false, false>(),
         }
-        match (friction, self.contacts.model.periodic, defer) {
-            (true, false, _) => self.pair_pass::<true, false, true>(&mi),
-            (true, true, _) => self.pair_pass::<true, true, true>(&mi),
-            (false, false, false) => self.pair_pass::<false, false, true>(&mi),
-            (false, true, false) => self.pair_pass::<false, true, true>(&mi),
-            (false, false, true) => self.pair_pass::<false, false, false>(&mi),
-            (false, true, true) => self.pair_pass::<false, true, false>(&mi),
+        let periodic = self.contacts.model.periodic;
+        if friction {
+            // the pair pass updates the springs in place, as kept: sliding alone or all three
+            let mut springs = std::mem::take(&mut self.contacts.pair_hist);
+            match &mut springs {
+                PairSprings::Sliding(h) => self.friction_pair_pass(&mi, periodic, h),
+                PairSprings::Full(h) => self.friction_pair_pass(&mi, periodic, h),
+            }
+            self.contacts.pair_hist = springs;
+        } else {
+            match (periodic, defer) {
+                (false, false) => self.pair_pass::<Vec3, false, false, true>(&mi, &mut []),
+                (true, false) => self.pair_pass::<Vec3, false, true, true>(&mi, &mut []),
+                (false, true) => self.pair_pass::<Vec3, false, false, false>(&mi, &mut []),
+                (true, true) => self.pair_pass::<Vec3, false, true, false>(&mi, &mut []),
+            }
         }
         if !defer {
             self.sum_wall_forces();
         }
         self.forces_valid = true;
+    }
+
+    /// The frictional pair pass (always recording: the springs are state).
+    fn friction_pair_pass<H: Springs>(&mut self, mi: &MinImage, periodic: bool, springs: &mut [H]) {
+        if periodic {
+            self.pair_pass::<H, true, true, true>(mi, springs);
+        } else {
+            self.pair_pass::<H, true, false, true>(mi, springs);
+        }
     }
 
     /// Compute the contact records of the last evaluation if it deferred them: the wall and
@@ -405,9 +433,9 @@ impl Simulation {
         let forces = std::mem::replace(&mut self.particles.force, scratch);
         self.wall_pass::<false, true>();
         if self.contacts.model.periodic {
-            self.pair_pass::<false, true, true>(&mi);
+            self.pair_pass::<Vec3, false, true, true>(&mi, &mut []);
         } else {
-            self.pair_pass::<false, false, true>(&mi);
+            self.pair_pass::<Vec3, false, false, true>(&mi, &mut []);
         }
         self.sum_wall_forces();
         self.particles.force = forces;
@@ -422,9 +450,12 @@ impl Simulation {
         if c.model.friction {
             for (k, pr) in c.neighbors.pairs.iter().enumerate() {
                 let (a, b) = (pr[0] as usize, pr[1] as usize);
-                if c.pair_touch.get(k).copied().unwrap_or(false) && c.pair_hist.len() > k && a < p.len() && b < p.len()
+                if c.pair_touch.get(k).copied().unwrap_or(false)
+                    && a < p.len()
+                    && b < p.len()
+                    && let Some(h) = c.pair_hist.get(k)
                 {
-                    carried.insert((p.id[a], p.id[b]), c.pair_hist[k]);
+                    carried.insert((p.id[a], p.id[b]), h);
                 }
             }
         }
@@ -446,14 +477,13 @@ impl Simulation {
         c.pair_touch.clear();
         snug(&mut c.pair_touch, np);
         c.pair_touch.resize(np, false);
-        c.pair_hist.clear();
         c.pair_torque.clear();
         if c.model.friction {
-            snug(&mut c.pair_hist, np);
             snug(&mut c.pair_torque, np);
             c.pair_torque.resize(np, [Vec3::zeros(); 2]);
-            c.pair_hist.extend(c.neighbors.pairs.iter().map(|pr| {
-                let (ia, ib) = (p.id[pr[0] as usize], p.id[pr[1] as usize]);
+            let pairs = &c.neighbors.pairs;
+            c.pair_hist.refill(c.model.rolling, np, |k| {
+                let (ia, ib) = (p.id[pairs[k][0] as usize], p.id[pairs[k][1] as usize]);
                 match carried.get(&(ia, ib)) {
                     Some(h) => *h,
                     // the same contact seen from the other side: springs point the other way
@@ -463,7 +493,9 @@ impl Simulation {
                         torsion: -h.torsion,
                     }),
                 }
-            }));
+            });
+        } else {
+            c.pair_hist.release();
         }
     }
 }

@@ -6,7 +6,8 @@
 
 use super::shared::{Bodies, Laws, cut};
 use crate::boundary::MinImage;
-use crate::contact::{History, friction, normal};
+use crate::contact::friction::Springs;
+use crate::contact::{friction, normal};
 use crate::math::Vec3;
 use crate::parallel;
 use crate::simulation::Simulation;
@@ -16,7 +17,12 @@ impl Simulation {
     /// [`crate::neighbor`]): each block computes its own pairs and adds them to its particles,
     /// keeping the force on I of a cross pair in the pair buffer; then each block adds the cross
     /// pairs that reach it. Blocks run in parallel when the scene is large; the sums are the same.
-    pub(super) fn pair_pass<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool>(&mut self, mi: &MinImage) {
+    /// `springs` are the pairs' spring histories (with friction; empty without).
+    pub(super) fn pair_pass<H: Springs, const FRICTION: bool, const PERIODIC: bool, const RECORD: bool>(
+        &mut self,
+        mi: &MinImage,
+        springs: &mut [H],
+    ) {
         let n = self.particles.len();
         let parallel = rayon::current_num_threads() > 1
             && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
@@ -33,7 +39,7 @@ impl Simulation {
             out: PairOut {
                 force: &mut c.pair_force,
                 touch: &mut c.pair_touch,
-                hist: &mut c.pair_hist,
+                hist: springs,
                 torque: &mut c.pair_torque,
             },
         };
@@ -42,18 +48,18 @@ impl Simulation {
         let store = RECORD || !nb.cross.is_empty();
         // a scene too large for the caches waits on its partners' positions: fetch them ahead
         let ahead = n >= self.parallel.prefetch_from;
-        let own = |b: Block| match (store, ahead) {
+        let own = |b: Block<H>| match (store, ahead) {
             (true, false) => {
-                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, false>(b.pairs, b.out, b.force, b.torque, b.first)
+                ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, false>(b.pairs, b.out, b.force, b.torque, b.first)
             }
             (true, true) => {
-                ctx.pairs::<FRICTION, PERIODIC, RECORD, true, true>(b.pairs, b.out, b.force, b.torque, b.first)
+                ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, true>(b.pairs, b.out, b.force, b.torque, b.first)
             }
             (false, false) => {
-                ctx.pairs::<FRICTION, PERIODIC, false, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
+                ctx.pairs::<H, FRICTION, PERIODIC, false, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
             }
             (false, true) => {
-                ctx.pairs::<FRICTION, PERIODIC, false, false, true>(b.pairs, b.out, b.force, b.torque, b.first)
+                ctx.pairs::<H, FRICTION, PERIODIC, false, false, true>(b.pairs, b.out, b.force, b.torque, b.first)
             }
         };
         whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
@@ -97,15 +103,15 @@ impl Simulation {
 
 /// One force block's share of the pair pass: its particles' forces and torques (from particle
 /// `first` on), its pairs and their buffers.
-struct Block<'a> {
+struct Block<'a, H> {
     first: usize,
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     pairs: &'a [[u32; 2]],
-    out: PairOut<'a>,
+    out: PairOut<'a, H>,
 }
 
-impl<'a> Block<'a> {
+impl<'a, H: Send> Block<'a, H> {
     /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), cut in halves of
     /// about equal numbers of pairs that run side by side (with `parallel`) or one after the
     /// other.
@@ -115,9 +121,9 @@ impl<'a> Block<'a> {
         size: usize,
         starts: &[u32],
         parallel: bool,
-        f: &(impl Fn(Block) + Sync),
+        f: &(impl Fn(Block<H>) + Sync),
     ) {
-        let split = |b: Block<'a>, r: std::ops::Range<usize>| {
+        let split = |b: Block<'a, H>, r: std::ops::Range<usize>| {
             let mid = parallel::halve(starts, r.clone());
             let particles = (mid * size - b.first).min(b.force.len());
             let (left, right) = b.split(particles, (starts[mid] - starts[r.start]) as usize);
@@ -127,7 +133,7 @@ impl<'a> Block<'a> {
     }
 
     /// Split after `particles` particles and `pairs` pairs.
-    fn split(self, particles: usize, pairs: usize) -> (Block<'a>, Block<'a>) {
+    fn split(self, particles: usize, pairs: usize) -> (Block<'a, H>, Block<'a, H>) {
         let (fa, fb) = self.force.split_at_mut(particles);
         let (ta, tb) = cut(self.torque, particles);
         let (pa, pb) = self.pairs.split_at(pairs);
@@ -164,10 +170,10 @@ fn tp_store<const FRICTION: bool>(torque: &mut [Vec3], i: usize, t: Vec3) {
 }
 
 /// The per-pair results of a force evaluation (hist and torque are empty without friction).
-struct PairOut<'a> {
+struct PairOut<'a, H> {
     force: &'a mut [Vec3],
     touch: &'a mut [bool],
-    hist: &'a mut [History],
+    hist: &'a mut [H],
     torque: &'a mut [[Vec3; 2]],
 }
 
@@ -208,10 +214,17 @@ impl PairCtx<'_> {
     /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
     /// meanwhile: every candidate reads both, most do not touch and read nothing else.
     #[inline]
-    fn pairs<const FRICTION: bool, const PERIODIC: bool, const RECORD: bool, const CROSS: bool, const AHEAD: bool>(
+    fn pairs<
+        H: Springs,
+        const FRICTION: bool,
+        const PERIODIC: bool,
+        const RECORD: bool,
+        const CROSS: bool,
+        const AHEAD: bool,
+    >(
         &self,
         pairs: &[[u32; 2]],
-        out: PairOut,
+        out: PairOut<H>,
         force: &mut [Vec3],
         torque: &mut [Vec3],
         first: usize,
@@ -232,16 +245,19 @@ impl PairCtx<'_> {
                 prefetch(&ctx.b.radius[next[1] as usize]);
             }
             let (a, b) = (pr[0] as usize, pr[1] as usize);
-            let mut hist = if FRICTION { hist_out[k] } else { History::default() };
             // b > a ≥ first; I beyond this run's particles: a cross pair, added by I's block
             let (a_at, b_at) = (a - first, b - first);
             let keep = RECORD || (CROSS && b_at >= force.len());
-            let Some((f, tq)) = ctx.pair::<FRICTION, PERIODIC>(a, b, &mut hist) else {
+            // the springs are updated in place; without friction there are none
+            let mut none = H::default();
+            let hist = if FRICTION { &mut hist_out[k] } else { &mut none };
+            let Some((f, tq)) = ctx.pair::<H, FRICTION, PERIODIC>(a, b, hist) else {
                 if keep {
                     touch[k] = false;
                 }
-                if FRICTION {
-                    hist_out[k] = History::default();
+                // an open contact loses its springs; most candidates never had any: no store
+                if FRICTION && *hist != H::default() {
+                    *hist = H::default();
                 }
                 continue;
             };
@@ -250,7 +266,6 @@ impl PairCtx<'_> {
                 pair_force[k] = f;
             }
             if FRICTION {
-                hist_out[k] = hist;
                 torque_out[k] = tq;
             }
             let (a, b) = (a_at, b_at);
@@ -285,11 +300,11 @@ impl PairCtx<'_> {
 
     /// Contact force on P (= a) and torques on P and I of one pair, or `None` if not touching.
     #[inline(always)]
-    fn pair<const FRICTION: bool, const PERIODIC: bool>(
+    fn pair<H: Springs, const FRICTION: bool, const PERIODIC: bool>(
         &self,
         a: usize,
         b: usize,
-        hist: &mut History,
+        hist: &mut H,
     ) -> Option<(Vec3, [Vec3; 2])> {
         let mut d = self.b.pos[a] - self.b.pos[b];
         if PERIODIC {

@@ -105,12 +105,15 @@ pub(super) struct Kinematics {
     /// Explicit Euler drifts with the old velocity.
     explicit: bool,
     rotation: bool,
+    /// Orientations are integrated too ([`crate::simulation::Model::orientation`]).
+    orientation: bool,
     dt: f64,
 }
 
 impl Kinematics {
     /// No motion (a force-only pass).
-    const NONE: Kinematics = Kinematics { pending: 0.0, before: 0.0, explicit: false, rotation: false, dt: 0.0 };
+    const NONE: Kinematics =
+        Kinematics { pending: 0.0, before: 0.0, explicit: false, rotation: false, orientation: false, dt: 0.0 };
 
     pub(super) fn new(sim: &Simulation, drift: bool) -> Self {
         let dt = sim.time_step;
@@ -121,6 +124,7 @@ impl Kinematics {
             before: if drift { frac * dt } else { 0.0 },
             explicit,
             rotation: sim.contacts.model.rotation,
+            orientation: sim.contacts.model.orientation,
             dt,
         }
     }
@@ -234,7 +238,7 @@ impl ParticleCtx<'_> {
         assert!(!(FRICTION || ROTATION) || (ang_vel.len() == n && torque.len() == n && orientation.len() == n));
         let inv_mass = &self.inv_mass[start..start + n];
         let inv_inertia = &self.inv_inertia[start..start + n];
-        let Kinematics { pending, before, dt, .. } = self.kin.unwrap_or(Kinematics::NONE);
+        let Kinematics { pending, before, dt, orientation: orient, .. } = self.kin.unwrap_or(Kinematics::NONE);
         let mut out = PassOut::default();
         let (mut max2, mut sum2, mut drift2) = (0.0f64, 0.0f64, 0.0f64);
         for o in 0..n {
@@ -263,7 +267,9 @@ impl ParticleCtx<'_> {
                     }
                     let w0 = *w;
                     *w += t * (ii * before);
-                    orientation[o].update_angular_displacement(if EXPLICIT { w0 } else { *w } * dt);
+                    if orient {
+                        orientation[o].update_angular_displacement(if EXPLICIT { w0 } else { *w } * dt);
+                    }
                 }
                 if PERIODIC && self.mi.wrap(&mut x) && !wrapped[o] {
                     wrapped[o] = true;

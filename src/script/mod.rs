@@ -52,6 +52,8 @@ pub struct ScriptHost {
     pub file: String,
     pub source: String,
     pub host: Rc<HostContext>,
+    /// Orientations may be read at any time (the REPL), whatever the callbacks.
+    pub interactive: bool,
 }
 
 /// The Rhai modules of `stdlib/`, built into the binary: `import "shapes" as shapes;`.
@@ -228,7 +230,16 @@ impl ScriptHost {
         ast.set_source(file);
         let mut scope = base_scope(&sim);
         engine.run_ast_with_scope(&mut scope, &ast).map_err(|e| ScriptError::from_eval(file, source, &e))?;
-        Ok(ScriptHost { engine, ast, scope, sim, file: file.to_string(), source: source.to_string(), host })
+        Ok(ScriptHost {
+            engine,
+            ast,
+            scope,
+            sim,
+            file: file.to_string(),
+            source: source.to_string(),
+            host,
+            interactive: false,
+        })
     }
 
     /// The shared simulation.
@@ -260,9 +271,14 @@ impl ScriptHost {
             })
     }
 
-    /// Hooks for the time loop.
+    /// Hooks for the time loop. A script whose callbacks run while or after it steps may read
+    /// the particles' orientations, so they are integrated
+    /// ([`crate::simulation::Simulation::orientation_observed`]).
     pub fn hooks(&mut self) -> ScriptHooks<'_> {
-        ScriptHooks { before: self.has_callback("before_step"), after: self.has_callback("after_step"), host: self }
+        let (before, after) = (self.has_callback("before_step"), self.has_callback("after_step"));
+        let observed = self.interactive || before || after || self.has_callback("after_solve");
+        self.sim.0.borrow_mut().orientation_observed |= observed;
+        ScriptHooks { before, after, host: self }
     }
 
     /// Evaluate interactive input in the script's scope: variables persist from line to line,
