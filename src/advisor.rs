@@ -1,8 +1,9 @@
 //! The advisor and the time-step guard: what the contacts of a scene need from dt.
 //!
 //! For every species pair and every species-wall pair, at the real particle masses (the
-//! smallest and the largest of each species), the advisor evaluates the linear contact with
-//! MercuryDPM's mass convention M = 2 m₁m₂/(m₁+m₂) (M = 2m against a wall or a fixed particle):
+//! smallest and the largest of each species: the contact types of [`crate::timestep`]), the
+//! advisor evaluates the linear contact with MercuryDPM's mass convention M = 2 m₁m₂/(m₁+m₂)
+//! (M = 2m against a wall or a fixed particle):
 //!
 //! * collision time t_c = π/√(k/(M/2) − (γ/M)²) and restitution e = exp(−(γ/M) t_c);
 //! * the oscillator of the contact, ω = √(k/m_eff) and ζ = γ/(2√(k m_eff)) with m_eff = M/2,
@@ -22,19 +23,9 @@ use crate::error::{Error, Result};
 use crate::integrator::Integrator;
 use crate::math::Vec3;
 use crate::simulation::{Model, Simulation};
-use crate::species::ContactParams;
+use crate::species::{ContactParams, collision_mass};
+use crate::timestep::{Collision, tc_min};
 use std::fmt::Write;
-
-/// What a particle species touches.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Partner {
-    /// A free particle of this species.
-    Species(usize),
-    /// A wall of this species.
-    Wall(usize),
-    /// A fixed particle of this species (behaves as a wall: M = 2m).
-    Fixed(usize),
-}
 
 /// A spring of one contact type at one mass.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,27 +66,18 @@ impl MassCase {
     }
 }
 
-/// A contact type: particle species `a` against `partner`, at the smallest and largest masses.
+/// A contact type of the scene ([`Collision`]), evaluated at its smallest and largest masses.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ContactType {
-    pub a: usize,
-    pub partner: Partner,
+    pub collision: Collision,
     pub smallest: MassCase,
     pub largest: MassCase,
-    /// Smallest collision time over the mass range (t_c is not monotonic in M when damped).
-    pub tc_min: Option<f64>,
-    /// Why t_c is missing (overdamped), if it is.
-    pub problem: Option<String>,
 }
 
 impl ContactType {
     /// "species 0 – species 1", "species 0 – wall (species 2)", "species 0 – fixed species 1".
     pub fn label(&self) -> String {
-        match self.partner {
-            Partner::Species(b) => format!("species {} – species {b}", self.a),
-            Partner::Wall(s) => format!("species {} – wall (species {s})", self.a),
-            Partner::Fixed(b) => format!("species {} – fixed particles (species {b})", self.a),
-        }
+        self.collision.label()
     }
 
     fn cases(&self) -> [&MassCase; 2] {
@@ -165,39 +147,6 @@ pub struct Advice {
     pub model: ModelReport,
 }
 
-/// Minimum and maximum free-particle mass of a species.
-#[derive(Clone, Copy, Debug)]
-struct MassRange {
-    min: f64,
-    max: f64,
-}
-
-/// Per species: the range of its free particles, and whether it has fixed particles.
-fn species_masses(sim: &Simulation) -> (Vec<Option<MassRange>>, Vec<bool>) {
-    let ns = sim.species.len();
-    let mut ranges: Vec<Option<MassRange>> = vec![None; ns];
-    let mut fixed = vec![false; ns];
-    let p = &sim.particles;
-    for i in 0..p.len() {
-        let s = p.species[i] as usize;
-        if s >= ns {
-            continue;
-        }
-        if p.is_fixed(i) {
-            fixed[s] = true;
-            continue;
-        }
-        let (m, _) = sim.mass_and_inertia(s, p.radius[i]);
-        if !(m > 0.0 && m.is_finite()) {
-            continue; // no density yet: validate() reports it
-        }
-        let e = ranges[s].get_or_insert(MassRange { min: m, max: m });
-        e.min = e.min.min(m);
-        e.max = e.max.max(m);
-    }
-    (ranges, fixed)
-}
-
 /// r²/I for the particle dimension (I = 2/5 m r² for spheres, 1/2 m r² for discs), kg⁻¹.
 fn r2_over_i(sim: &Simulation, m: f64) -> f64 {
     let kappa = if sim.particle_dimensions == 3 { 0.4 } else { 0.5 };
@@ -218,7 +167,7 @@ fn spring(it_limit: impl Fn(f64) -> f64, k: f64, g: f64, m_eff: f64) -> Spring {
 /// particle dimension and rotation of `sim`.
 pub fn mass_case(sim: &Simulation, law: &ContactParams, m1: f64, m2: f64) -> MassCase {
     let it = sim.integrator;
-    let mass = if m2 > 0.0 { 2.0 * m1 * m2 / (m1 + m2) } else { 2.0 * m1 };
+    let mass = collision_mass(m1, m2);
     let (k, g) = law.effective_normal(mass);
     let normal = spring(|z| it.stability_limit(z), k, g, 0.5 * mass);
     let tangential = (law.has_friction() && law.sliding_friction != 0.0 && law.sliding_stiffness > 0.0).then(|| {
@@ -246,75 +195,20 @@ pub fn mass_case(sim: &Simulation, law: &ContactParams, m1: f64, m2: f64) -> Mas
     }
 }
 
-/// Smallest t_c over M ∈ [lo, hi]: t_c = π/√(2k/M − γ²/M²) is smallest where 2k/M − γ²/M² is
-/// largest, at M* = γ²/k if that lies inside (constant restitution: the same for every M).
-fn tc_min_over(law: &ContactParams, lo: f64, hi: f64) -> (Option<f64>, Option<String>) {
-    let mut candidates = vec![lo, hi];
-    if !law.constant_restitution && law.stiffness > 0.0 {
-        let m_star = law.dissipation * law.dissipation / law.stiffness;
-        if m_star > lo && m_star < hi {
-            candidates.push(m_star);
-        }
-    }
-    let mut best: Option<f64> = None;
-    let mut problem = None;
-    for m in candidates {
-        match law.collision_time(m) {
-            Ok(t) => best = Some(best.map_or(t, |b: f64| b.min(t))),
-            Err(e) => problem = Some(e),
-        }
-    }
-    (best, problem)
-}
-
 /// Evaluate every contact type of the scene and the model.
 pub fn advise(sim: &Simulation) -> Advice {
-    let (ranges, fixed) = species_masses(sim);
-    let ns = sim.species.len();
-    let mut contacts = Vec::new();
-    let push = |contacts: &mut Vec<ContactType>,
-                a: usize,
-                partner: Partner,
-                law: ContactParams,
-                ra: MassRange,
-                rb: Option<MassRange>| {
-        let (smallest, largest) = match rb {
-            Some(rb) => (mass_case(sim, &law, ra.min, rb.min), mass_case(sim, &law, ra.max, rb.max)),
-            None => (mass_case(sim, &law, ra.min, 0.0), mass_case(sim, &law, ra.max, 0.0)),
-        };
-        let (tc_min, problem) = tc_min_over(&law, smallest.mass, largest.mass);
-        contacts.push(ContactType { a, partner, smallest, largest, tc_min, problem });
-    };
-    for a in 0..ns {
-        let Some(ra) = ranges[a] else { continue };
-        for (b, rb) in ranges.iter().enumerate().skip(a) {
-            if let Some(rb) = rb {
-                push(&mut contacts, a, Partner::Species(b), sim.species.contact(a, b), ra, Some(*rb));
-            }
-        }
-        for (b, &f) in fixed.iter().enumerate() {
-            if f {
-                push(&mut contacts, a, Partner::Fixed(b), sim.species.contact(a, b), ra, None);
-            }
-        }
-        let mut wall_species: Vec<usize> = Vec::new();
-        for w in &sim.walls {
-            if w.species < ns && !wall_species.contains(&w.species) {
-                wall_species.push(w.species);
-            }
-        }
-        for ws in wall_species {
-            push(&mut contacts, a, Partner::Wall(ws), sim.species.contact(a, ws), ra, None);
-        }
-    }
-    let mut tc_min: Option<(f64, usize)> = None;
+    let contacts: Vec<ContactType> = sim
+        .collisions()
+        .into_iter()
+        .map(|c| ContactType {
+            smallest: mass_case(sim, &c.law, c.smallest.0, c.smallest.1),
+            largest: mass_case(sim, &c.law, c.largest.0, c.largest.1),
+            collision: c,
+        })
+        .collect();
+    let tc_min = tc_min(contacts.iter().map(|c| &c.collision));
     let mut limit: Option<Limit> = None;
     for (i, c) in contacts.iter().enumerate() {
-        if let Some(t) = c.tc_min
-            && tc_min.is_none_or(|(b, _)| t < b)
-        {
-            tc_min = Some((t, i));
-        }
         for case in c.cases() {
             let (dt, spring, s) = case.dt_limit();
             if dt.is_finite() && limit.is_none_or(|l| dt < l.dt) {
@@ -456,31 +350,6 @@ pub fn check_time_step(sim: &Simulation) -> Result<Advice> {
     Ok(advice)
 }
 
-/// `sim.time_step = "auto"`: t_c,min/50 over every contact type at the real masses (walls with
-/// M = 2m). Errors when there are no particles or a contact is overdamped.
-pub fn auto_time_step(sim: &Simulation) -> Result<f64> {
-    let advice = advise(sim);
-    if advice.contacts.is_empty() {
-        return Err(Error::invalid(
-            "time_step",
-            "\"auto\" needs particles (with a species of positive density): the collision time follows from their masses; set a number instead",
-        ));
-    }
-    if let Some(c) = advice.contacts.iter().find(|c| c.problem.is_some()) {
-        return Err(Error::invalid(
-            "time_step",
-            format!(
-                "\"auto\" cannot compute the collision time of {}: {}; set a number instead",
-                c.label(),
-                c.problem.as_deref().unwrap_or_default()
-            ),
-        ));
-    }
-    let (t, _) =
-        advice.tc_min.ok_or_else(|| Error::invalid("time_step", "\"auto\": no collision time could be computed"))?;
-    Ok(t / 50.0)
-}
-
 /// What the scene-minimal model switches off, compared with the full model.
 pub fn model_report(sim: &Simulation) -> ModelReport {
     let model = sim.decide_model();
@@ -613,21 +482,4 @@ fn contacts_of(sim: &Simulation, slot: usize) -> Vec<String> {
         out.push(format!("wall {} (overlap {:.4e} m = {:.3} r)", wc.wall, wc.overlap, wc.overlap / r));
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tc_min_finds_the_interior_minimum() {
-        let mut law = ContactParams::new(crate::species::SpeciesKind::LinearViscoelastic);
-        law.stiffness = 100.0;
-        law.dissipation = 1.0;
-        // M* = γ²/k = 0.01: 2k/M − γ²/M² is largest there
-        let (t, _) = tc_min_over(&law, 0.006, 0.1);
-        let at = |m: f64| law.collision_time(m).unwrap();
-        assert!((t.unwrap() - at(0.01)).abs() < 1e-15);
-        assert!(at(0.01) < at(0.006) && at(0.01) < at(0.1));
-    }
 }

@@ -3,8 +3,9 @@
 //! The compiled core of dem: particles, species and contact laws, walls, periodic boundaries,
 //! neighbour search and the time loop, with MercuryDPM's conventions (see `shared/reference`).
 //! Layers, bottom to top: [`math`] and the physics ([`species`], [`contact`], [`walls`],
-//! [`boundary`]); the stepping pipeline ([`simulation`], [`pipeline`], [`neighbor`]); file formats
-//! ([`io`]); then the Rhai bindings ([`script`]) and the command line. The engine never depends
+//! [`boundary`]); the stepping pipeline ([`simulation`], [`timestep`], [`pipeline`], [`neighbor`]),
+//! with the [`advisor`] above it (it reports on a simulation; nothing below depends on it); file
+//! formats ([`io`]); then the Rhai bindings ([`script`]) and the command line. The engine never depends
 //! on Rhai, so it can be embedded from Rust:
 //!
 //! ```
@@ -42,6 +43,7 @@ pub mod simulation;
 pub mod species;
 pub mod study;
 pub mod tc_table;
+pub mod timestep;
 pub mod walls;
 
 /// The types most programs need.

@@ -178,7 +178,7 @@ pub struct Simulation {
     pub steps: u64,
     pub time_step: f64,
     /// `sim.time_step = "auto"`: [`Simulation::prepare`] sets dt = t_c,min/50 from the real
-    /// masses ([`crate::advisor::auto_time_step`]).
+    /// masses ([`Simulation::auto_time_step`]).
     pub time_step_auto: bool,
     /// Run even if dt is beyond the stability limit of the stiffest contact (`--allow-unstable`);
     /// the blow-up check of the time loop still stops a run that explodes.

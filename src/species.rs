@@ -8,6 +8,12 @@
 
 use std::f64::consts::PI;
 
+/// MercuryDPM's harmonic-mean mass of a collision of masses m₁ and m₂: M = 2 m₁m₂/(m₁+m₂), or
+/// M = 2m₁ against a wall or a fixed particle (m₂ = 0).
+pub fn collision_mass(m1: f64, m2: f64) -> f64 {
+    if m2 > 0.0 { 2.0 * m1 * m2 / (m1 + m2) } else { 2.0 * m1 }
+}
+
 /// The contact-law family of a species, as MercuryDPM names its classes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum SpeciesKind {
@@ -156,6 +162,28 @@ impl ContactParams {
             return Err(format!("overdamped contact (stiffness {k}, dissipation {g}, mass {mass}): no collision time"));
         }
         Ok(PI / arg.sqrt())
+    }
+
+    /// Smallest t_c over M ∈ [lo, hi]: t_c = π/√(2k/M − γ²/M²) is smallest where 2k/M − γ²/M² is
+    /// largest, at M* = γ²/k if that lies inside (constant restitution: the same for every M).
+    /// Also why t_c is missing at an end or at M*, if it is (overdamped).
+    pub fn min_collision_time(&self, lo: f64, hi: f64) -> (Option<f64>, Option<String>) {
+        let mut candidates = vec![lo, hi];
+        if !self.constant_restitution && self.stiffness > 0.0 {
+            let m_star = self.dissipation * self.dissipation / self.stiffness;
+            if m_star > lo && m_star < hi {
+                candidates.push(m_star);
+            }
+        }
+        let mut best: Option<f64> = None;
+        let mut problem = None;
+        for m in candidates {
+            match self.collision_time(m) {
+                Ok(t) => best = Some(best.map_or(t, |b: f64| b.min(t))),
+                Err(e) => problem = Some(e),
+            }
+        }
+        (best, problem)
     }
 
     /// Normal restitution coefficient e = exp(−(γ/M) t_c) for harmonic-mean mass M.
@@ -419,6 +447,18 @@ mod tests {
     }
 
     const M5MM: f64 = 2500.0 * 4.0 / 3.0 * PI * 0.005 * 0.005 * 0.005;
+
+    #[test]
+    fn tc_min_finds_the_interior_minimum() {
+        let mut law = ContactParams::new(SpeciesKind::LinearViscoelastic);
+        law.stiffness = 100.0;
+        law.dissipation = 1.0;
+        // M* = γ²/k = 0.01: 2k/M − γ²/M² is largest there
+        let (t, _) = law.min_collision_time(0.006, 0.1);
+        let at = |m: f64| law.collision_time(m).unwrap();
+        assert!((t.unwrap() - at(0.01)).abs() < 1e-15);
+        assert!(at(0.01) < at(0.006) && at(0.01) < at(0.1));
+    }
 
     #[test]
     fn collision_time_and_restitution_table() {

@@ -187,7 +187,7 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
             s.allow_unstable = true;
         }
         if s.time_step_auto {
-            s.time_step = crate::advisor::auto_time_step(&s).map_err(Failure::run)?;
+            s.time_step = s.auto_time_step().map_err(Failure::run)?;
         }
     }
     if show {

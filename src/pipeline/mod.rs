@@ -59,7 +59,7 @@ impl Simulation {
     /// `time_step = "auto"` is resolved here first (t_c,min/50 from the real masses).
     pub fn prepare(&mut self) -> Result<()> {
         if self.time_step_auto {
-            self.time_step = crate::advisor::auto_time_step(self)?;
+            self.time_step = self.auto_time_step()?;
         }
         self.validate()?;
         self.update_masses();

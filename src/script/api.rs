@@ -725,13 +725,11 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         SimRef,
         "time_step",
         |s: &mut SimRef| -> RResult<FLOAT> {
-            s.read(|s| {
-                if s.time_step_auto {
-                    crate::advisor::auto_time_step(s).or_else(|e| err(e.to_string()))
-                } else {
-                    Ok(s.time_step)
-                }
-            })?
+            s.read(
+                |s| {
+                    if s.time_step_auto { s.auto_time_step().or_else(|e| err(e.to_string())) } else { Ok(s.time_step) }
+                },
+            )?
         },
         |s: &mut SimRef, v: f64| {
             let v = positive("time_step", v)?;
