@@ -86,7 +86,8 @@ impl Springs for History {
 
 /// Tangential force on P and contact torque τ_c on P (−τ_c on I); updates the springs. Rolling
 /// and torsion act only where the springs `h` keep them ([`Springs::ROLLING`]).
-#[inline]
+// inlined into the pair and wall kernels: the kinematics stay in registers
+#[inline(always)]
 pub fn apply<H: Springs>(p: &ContactParams, h: &mut H, k: &Kinematics, normal_force_abs: f64, dt: f64) -> (Vec3, Vec3) {
     let mut force = Vec3::zeros();
     let mut torque = Vec3::zeros();
