@@ -208,6 +208,9 @@ pub struct Simulation {
     /// Counts changes made from outside the time loop ([`Simulation::touch`],
     /// [`Simulation::touch_forces`]): energy put in by a script, so the blow-up check resets.
     pub(crate) external_changes: u64,
+    /// A density or the particle dimension changed since the masses were computed
+    /// ([`Simulation::defer_mass_update`]).
+    masses_stale: bool,
 }
 
 impl Default for Simulation {
@@ -248,6 +251,7 @@ impl Simulation {
             phase: Default::default(),
             forces_valid: false,
             external_changes: 0,
+            masses_stale: false,
         }
     }
 
@@ -334,11 +338,32 @@ impl Simulation {
 
     /// Recompute every particle's mass and inertia from its species (after a density change).
     pub fn update_masses(&mut self) {
+        self.masses_stale = false;
         for i in 0..self.particles.len() {
             let s = self.particles.species[i] as usize;
             let (m, inertia) = self.mass_and_inertia(s, self.particles.radius[i]);
             let fixed = self.particles.is_fixed(i);
             self.particles.set_mass(i, m, inertia, fixed);
+        }
+    }
+
+    /// Leave the masses and inertias as they are until [`Simulation::refresh_masses`] (after a
+    /// change of a density or of the particle dimension): many changes, one O(N) update, to the
+    /// values an update after each change would give. [`Simulation::prepare`] updates them in
+    /// any case.
+    pub fn defer_mass_update(&mut self) {
+        self.masses_stale = true;
+    }
+
+    /// Whether [`Simulation::defer_mass_update`] left the masses to update.
+    pub fn masses_stale(&self) -> bool {
+        self.masses_stale
+    }
+
+    /// [`Simulation::update_masses`] if an update was deferred.
+    pub fn refresh_masses(&mut self) {
+        if self.masses_stale {
+            self.update_masses();
         }
     }
 

@@ -104,6 +104,25 @@ fn species_index(d: &Dynamic) -> RResult<usize> {
     }
 }
 
+/// Register a live collection (see [`Live`]) under `name`: `list[i]` (negative from the end),
+/// `len`, `is_empty`, `for x in list`, `to_array()`, and printing as the array of its items.
+fn register_list<K: Items>(e: &mut Engine, name: &str, text: fn(&K::Item) -> String) {
+    e.register_type_with_name::<Live<K>>(name);
+    e.register_indexer_get(|l: &mut Live<K>, i: INT| l.get(i));
+    let len = |l: &mut Live<K>| l.len().map(|n| n as INT);
+    e.register_fn("len", len);
+    e.register_get("len", len);
+    e.register_fn("is_empty", |l: &mut Live<K>| l.is_empty());
+    e.register_fn("to_array", |l: &mut Live<K>| l.to_array());
+    e.register_iterator_result::<Live<K>, K::Item>();
+    let show = move |l: &mut Live<K>| -> RResult<String> {
+        let items = l.clone().into_iter().map(|h| h.map(|h| text(&h))).collect::<RResult<Vec<_>>>()?;
+        Ok(format!("[{}]", items.join(", ")))
+    };
+    e.register_fn("to_string", show);
+    e.register_fn("to_debug", show);
+}
+
 /// Register everything.
 pub fn register(engine: &mut Engine, host: Rc<HostContext>) {
     register_vec3(engine);
@@ -367,6 +386,7 @@ fn register_species(e: &mut Engine) {
     });
     e.register_fn("to_string", |s: &mut SpeciesRef| species_text(s));
     e.register_fn("to_debug", |s: &mut SpeciesRef| species_text(s));
+    register_list::<AllSpecies>(e, "SpeciesList", species_text);
 }
 
 fn species_text(s: &SpeciesRef) -> String {
@@ -485,7 +505,7 @@ fn register_particle(e: &mut Engine) {
     e.register_get("mass", |p: &mut ParticleRef| -> RResult<FLOAT> {
         match p {
             ParticleRef::Live(sim, id) => sim
-                .read(|s| s.particles.index(*id).map(|i| s.particles.mass[i]))?
+                .read_particles(|s| s.particles.index(*id).map(|i| s.particles.mass[i]))?
                 .map_or_else(|| err(format!("particle {id} does not exist")), Ok),
             ParticleRef::Own(_) => {
                 err("the mass is known once the particle is added (it follows from its species' density)")
@@ -494,6 +514,7 @@ fn register_particle(e: &mut Engine) {
     });
     e.register_fn("to_string", |p: &mut ParticleRef| particle_text(p));
     e.register_fn("to_debug", |p: &mut ParticleRef| particle_text(p));
+    register_list::<AllParticles>(e, "ParticleList", particle_text);
 }
 
 fn particle_text(p: &ParticleRef) -> String {
@@ -636,6 +657,7 @@ fn register_wall(e: &mut Engine) {
     });
     e.register_fn("to_string", |w: &mut WallRef| wall_text(w));
     e.register_fn("to_debug", |w: &mut WallRef| wall_text(w));
+    register_list::<AllWalls>(e, "WallList", wall_text);
 }
 
 fn wall_text(w: &WallRef) -> String {
@@ -725,7 +747,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         SimRef,
         "time_step",
         |s: &mut SimRef| -> RResult<FLOAT> {
-            s.read(|s| {
+            s.read_particles(|s| {
                 if s.time_step_auto {
                     crate::advisor::auto_time_step(s).or_else(|e| err(e.to_string()))
                 } else {
@@ -857,7 +879,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
                     s.system_dimensions = d as u8;
                 } else {
                     s.particle_dimensions = d as u8;
-                    s.update_masses();
+                    s.defer_mass_update();
                 }
                 Ok(())
             })
@@ -938,17 +960,8 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         let i = s.write(|sim| Ok(sim.species.push(data)))?;
         Ok(SpeciesRef::Table(s.clone(), i))
     });
-    e.register_fn("species", |s: &mut SimRef, i: INT| -> RResult<SpeciesRef> {
-        let n = s.read(|s| s.species.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("species {i} does not exist (there are {n} species)"));
-        }
-        Ok(SpeciesRef::Table(s.clone(), i as usize))
-    });
-    e.register_get("species", |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.species.len())?;
-        Ok((0..n).map(|i| Dynamic::from(SpeciesRef::Table(s.clone(), i))).collect())
-    });
+    e.register_fn("species", |s: &mut SimRef, i: INT| SpeciesList::new(s).numbered(i));
+    e.register_get("species", |s: &mut SimRef| SpeciesList::new(s));
     e.register_fn("mixed_species", |s: &mut SimRef, a: Dynamic, b: Dynamic| -> RResult<SpeciesRef> {
         let (a, b) = (species_index(&a)?, species_index(&b)?);
         let n = s.read(|s| s.species.len())?;
@@ -969,17 +982,8 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
             Ok(ParticleRef::Live(s.clone(), id))
         },
     );
-    e.register_fn("particle", |s: &mut SimRef, id: INT| -> RResult<ParticleRef> {
-        let n = s.read(|s| s.particles.len())?;
-        if id < 0 || id as usize >= n {
-            return err(format!("particle {id} does not exist (there are {n} particles)"));
-        }
-        Ok(ParticleRef::Live(s.clone(), id as usize))
-    });
-    let particles = |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.particles.len())?;
-        Ok((0..n).map(|i| Dynamic::from(ParticleRef::Live(s.clone(), i))).collect())
-    };
+    e.register_fn("particle", |s: &mut SimRef, id: INT| ParticleList::new(s).numbered(id));
+    let particles = |s: &mut SimRef| ParticleList::new(s);
     e.register_get("particles", particles);
     e.register_fn("particles", particles);
 
@@ -991,17 +995,8 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         h.origins.borrow_mut().walls.insert(i, Origins::of_call(&ctx));
         Ok(WallRef::Live(s.clone(), i))
     });
-    e.register_fn("wall", |s: &mut SimRef, i: INT| -> RResult<WallRef> {
-        let n = s.read(|s| s.walls.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("wall {i} does not exist (there are {n} walls)"));
-        }
-        Ok(WallRef::Live(s.clone(), i as usize))
-    });
-    let walls = |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.walls.len())?;
-        Ok((0..n).map(|i| Dynamic::from(WallRef::Live(s.clone(), i))).collect())
-    };
+    e.register_fn("wall", |s: &mut SimRef, i: INT| WallList::new(s).numbered(i));
+    let walls = |s: &mut SimRef| WallList::new(s);
     e.register_get("walls", walls);
     e.register_fn("walls", walls);
     e.register_fn("last_wall", |s: &mut SimRef| -> RResult<WallRef> {
@@ -1049,6 +1044,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
     e.register_fn("energies", |s: &mut SimRef| -> RResult<rhai::Map> {
         // a write: the contacts of a deferred evaluation are recorded first
         s.write(|s| {
+            s.refresh_masses();
             let en = s.energies();
             let mut m = rhai::Map::new();
             m.insert("gravitational".into(), en.gravitational.into());
@@ -1095,7 +1091,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
     let h = host.clone();
     e.register_fn("write_restart_file", move |s: &mut SimRef, path: &str| -> RResult<()> {
         let p = h.script_path(path)?;
-        let text = s.read(crate::io::restart::to_string)?;
+        let text = s.read_particles(crate::io::restart::to_string)?;
         crate::io::writer::write_atomic(&p, &text).or_else(|e| err(format!("cannot write {e}")))
     });
     let _ = host;

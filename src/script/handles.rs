@@ -11,6 +11,7 @@ use crate::walls::Wall;
 use rhai::{Dynamic, EvalAltResult, INT, Position};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::marker::PhantomData;
 use std::path::{Component, Path, PathBuf};
 use std::rc::Rc;
 
@@ -158,6 +159,34 @@ impl SimRef {
         }
     }
 
+    /// As [`SimRef::read`], with the masses brought up to date first: a change of a density
+    /// defers their update ([`Simulation::defer_mass_update`]) to the next access that needs
+    /// them, or to the end of the script call ([`SimRef::refresh_masses`]).
+    pub fn read_particles<R>(&self, f: impl FnOnce(&Simulation) -> R) -> RResult<R> {
+        self.refresh_masses()?;
+        self.read(f)
+    }
+
+    /// At the end of a script call (the top level, a callback, a line typed in the REPL): no
+    /// deferred update of the masses is left to the Rust side, which reads them directly. If
+    /// the caller holds a borrow, [`Simulation::prepare`] updates them before the next run.
+    pub fn refresh_masses_after_call(&self) {
+        if let Ok(mut s) = self.0.try_borrow_mut() {
+            s.refresh_masses();
+        }
+    }
+
+    /// Do a deferred update of the masses ([`Simulation::refresh_masses`]).
+    pub fn refresh_masses(&self) -> RResult<()> {
+        if self.read(Simulation::masses_stale)? {
+            match self.0.try_borrow_mut() {
+                Ok(mut s) => s.refresh_masses(),
+                Err(_) => return err("the simulation is busy (it cannot be changed from inside this call)"),
+            }
+        }
+        Ok(())
+    }
+
     /// Change the simulation (or read what needs its contacts: a deferred evaluation's are
     /// recorded first, before anything can move).
     pub fn write<R>(&self, f: impl FnOnce(&mut Simulation) -> RResult<R>) -> RResult<R> {
@@ -212,7 +241,7 @@ impl SpeciesRef {
                 let before = s.density;
                 f(&mut s.contact, Some(&mut s.density))?;
                 if s.density != before {
-                    sm.update_masses();
+                    sm.defer_mass_update();
                 }
                 sm.touch_forces();
                 Ok(())
@@ -252,9 +281,9 @@ impl ParticleRef {
     pub fn get(&self) -> RResult<ParticleData> {
         match self {
             ParticleRef::Own(p) => Ok(p.borrow().clone()),
-            ParticleRef::Live(sim, id) => {
-                sim.read(|s| s.particles.index(*id).map(|i| s.particles.data(i)))?.map_or_else(|| no_particle(*id), Ok)
-            }
+            ParticleRef::Live(sim, id) => sim
+                .read_particles(|s| s.particles.index(*id).map(|i| s.particles.data(i)))?
+                .map_or_else(|| no_particle(*id), Ok),
         }
     }
 
@@ -262,6 +291,7 @@ impl ParticleRef {
         match self {
             ParticleRef::Own(p) => f(&mut p.borrow_mut()),
             ParticleRef::Live(sim, id) => sim.write(|s| {
+                s.refresh_masses();
                 let Some(i) = s.particles.index(*id) else { return no_particle(*id) };
                 let mut d = s.particles.data(i);
                 f(&mut d)?;
@@ -319,6 +349,129 @@ impl WallRef {
 
 fn no_wall<T>(i: usize) -> RResult<T> {
     err(format!("wall {i} does not exist"))
+}
+
+/// What a [`Live`] collection holds: the count, and the handle of item `i`.
+pub trait Items: 'static {
+    type Item: Clone + 'static;
+    /// The item in messages (`particle`) and its plural.
+    const ONE: &'static str;
+    const MANY: &'static str;
+    fn count(sim: &Simulation) -> usize;
+    fn item(sim: &SimRef, i: usize) -> Self::Item;
+}
+
+/// The particles, by id.
+#[derive(Debug)]
+pub enum AllParticles {}
+/// The walls, by index.
+#[derive(Debug)]
+pub enum AllWalls {}
+/// The species table, by index.
+#[derive(Debug)]
+pub enum AllSpecies {}
+
+impl Items for AllParticles {
+    type Item = ParticleRef;
+    const ONE: &'static str = "particle";
+    const MANY: &'static str = "particles";
+    fn count(sim: &Simulation) -> usize {
+        sim.particles.len()
+    }
+    fn item(sim: &SimRef, i: usize) -> ParticleRef {
+        ParticleRef::Live(sim.clone(), i)
+    }
+}
+
+impl Items for AllWalls {
+    type Item = WallRef;
+    const ONE: &'static str = "wall";
+    const MANY: &'static str = "walls";
+    fn count(sim: &Simulation) -> usize {
+        sim.walls.len()
+    }
+    fn item(sim: &SimRef, i: usize) -> WallRef {
+        WallRef::Live(sim.clone(), i)
+    }
+}
+
+impl Items for AllSpecies {
+    type Item = SpeciesRef;
+    const ONE: &'static str = "species";
+    const MANY: &'static str = "species";
+    fn count(sim: &Simulation) -> usize {
+        sim.species.len()
+    }
+    fn item(sim: &SimRef, i: usize) -> SpeciesRef {
+        SpeciesRef::Table(sim.clone(), i)
+    }
+}
+
+/// A live collection of the simulation (`sim.particles`, `sim.walls`, `sim.species`): a handle,
+/// not a copy. Its length and its items are those of the simulation when they are asked for;
+/// indexing and the length are O(1), iterating makes one handle per item as the loop goes.
+#[derive(Debug)]
+pub struct Live<K>(pub SimRef, PhantomData<K>);
+
+pub type ParticleList = Live<AllParticles>;
+pub type WallList = Live<AllWalls>;
+pub type SpeciesList = Live<AllSpecies>;
+
+impl<K> Clone for Live<K> {
+    fn clone(&self) -> Self {
+        Live(self.0.clone(), PhantomData)
+    }
+}
+
+impl<K: Items> Live<K> {
+    pub fn new(sim: &SimRef) -> Self {
+        Live(sim.clone(), PhantomData)
+    }
+
+    pub fn len(&self) -> RResult<usize> {
+        self.0.read(K::count)
+    }
+
+    pub fn is_empty(&self) -> RResult<bool> {
+        self.len().map(|n| n == 0)
+    }
+
+    /// Item `i`; a negative `i` counts from the end (−1 is the last), as for arrays.
+    pub fn get(&self, i: INT) -> RResult<K::Item> {
+        self.at(i, true)
+    }
+
+    /// Item number `i` (`sim.particle(id)`): no counting from the end.
+    pub fn numbered(&self, i: INT) -> RResult<K::Item> {
+        self.at(i, false)
+    }
+
+    fn at(&self, i: INT, from_end: bool) -> RResult<K::Item> {
+        let n = self.len()?;
+        let k = if from_end && i < 0 { i.checked_add(n as INT) } else { Some(i) };
+        match k.and_then(|k| usize::try_from(k).ok()) {
+            Some(k) if k < n => Ok(K::item(&self.0, k)),
+            _ => err(format!("{} {i} does not exist (there are {n} {})", K::ONE, K::MANY)),
+        }
+    }
+
+    /// Every item's handle (O(N)).
+    pub fn to_array(&self) -> RResult<rhai::Array> {
+        self.clone().into_iter().map(|h| h.map(Dynamic::from)).collect()
+    }
+}
+
+/// The items that exist when the loop starts, in index order, one handle at a time.
+impl<K: Items> IntoIterator for Live<K> {
+    type Item = RResult<K::Item>;
+    type IntoIter = Box<dyn Iterator<Item = RResult<K::Item>>>;
+
+    fn into_iter(self) -> Self::IntoIter {
+        match self.len() {
+            Ok(n) => Box::new((0..n).map(move |i| Ok(K::item(&self.0, i)))),
+            Err(e) => Box::new(std::iter::once(Err(e))),
+        }
+    }
 }
 
 /// A periodic boundary being built (`PeriodicBoundary()` then `.set(normal, left, right)`).

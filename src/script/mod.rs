@@ -227,7 +227,9 @@ impl ScriptHost {
         let mut ast = overrides::apply(&engine, compiled?, overrides).map_err(|m| ScriptError::plain(file, m))?;
         ast.set_source(file);
         let mut scope = base_scope(&sim);
-        engine.run_ast_with_scope(&mut scope, &ast).map_err(|e| ScriptError::from_eval(file, source, &e))?;
+        let ran = engine.run_ast_with_scope(&mut scope, &ast);
+        sim.refresh_masses_after_call();
+        ran.map_err(|e| ScriptError::from_eval(file, source, &e))?;
         Ok(ScriptHost { engine, ast, scope, sim, file: file.to_string(), source: source.to_string(), host })
     }
 
@@ -247,17 +249,17 @@ impl ScriptHost {
             return Ok(());
         }
         let opts = CallFnOptions::new().eval_ast(false).rewind_scope(true);
-        self.engine
-            .call_fn_with_options::<Dynamic>(opts, &mut self.scope, &self.ast, name, (self.sim.clone(),))
-            .map(|_| ())
-            .map_err(|e| {
-                let mut err = ScriptError::from_eval(&self.file, &self.source, &e);
-                // the limits of operations and call depth stop a call without a position
-                if err.line.is_none() {
-                    err.message.push_str(&format!(" (in {name}(sim))"));
-                }
-                err
-            })
+        let ran =
+            self.engine.call_fn_with_options::<Dynamic>(opts, &mut self.scope, &self.ast, name, (self.sim.clone(),));
+        self.sim.refresh_masses_after_call();
+        ran.map(|_| ()).map_err(|e| {
+            let mut err = ScriptError::from_eval(&self.file, &self.source, &e);
+            // the limits of operations and call depth stop a call without a position
+            if err.line.is_none() {
+                err.message.push_str(&format!(" (in {name}(sim))"));
+            }
+            err
+        })
     }
 
     /// Hooks for the time loop.
@@ -272,9 +274,9 @@ impl ScriptHost {
         let ast = compile_lenient(&self.engine, code).map_err(|e| ScriptError::from_parse(name, code, &e))?;
         self.ast = self.ast.merge(&ast.clone_functions_only());
         let program = self.ast.clone_functions_only().merge(&ast);
-        self.engine
-            .eval_ast_with_scope::<Dynamic>(&mut self.scope, &program)
-            .map_err(|e| ScriptError::from_eval(name, code, &e))
+        let value = self.engine.eval_ast_with_scope::<Dynamic>(&mut self.scope, &program);
+        self.sim.refresh_masses_after_call();
+        value.map_err(|e| ScriptError::from_eval(name, code, &e))
     }
 
     /// A value as the script's `to_debug` shows it (so dem's types print as `(1, 2, 3)`, not
