@@ -104,11 +104,29 @@ fn species_index(d: &Dynamic) -> RResult<usize> {
     }
 }
 
-/// Register a live collection (see [`Live`]) under `name`: `list[i]` (negative from the end),
-/// `len`, `is_empty`, `for x in list`, `to_array()`, and printing as the array of its items.
+/// Register a live collection (see [`Live`]) as the type `name`: `sim.particles` (and
+/// `sim.particles()`), `sim.particle(i)`; on the collection `[i]` (negative from the end), `len`,
+/// `is_empty`, `for x in list`, `to_array()`, and printing as the array of its items.
 fn register_list<K: Items>(e: &mut Engine, name: &str, text: fn(&K::Item) -> String) {
     e.register_type_with_name::<Live<K>>(name);
+    let list = |s: &mut SimRef| Live::<K>::new(s);
+    e.register_get(K::MANY, list);
+    e.register_fn(K::MANY, list);
+    e.register_fn(K::ONE, |s: &mut SimRef, i: INT| Live::<K>::new(s).numbered(i));
     e.register_indexer_get(|l: &mut Live<K>, i: INT| l.get(i));
+    // Rhai writes an item changed by `sim.particles[i].fixed = v` back, `sim.particles[i] = p`
+    // then `sim.particles = list`: taking the same handle and list back halves the time of such
+    // an assignment (against failed lookups); anything else cannot replace them
+    e.register_indexer_set(|l: &mut Live<K>, i: INT, h: K::Item| -> RResult<()> {
+        if K::same(&h, &l.get(i)?) {
+            Ok(())
+        } else {
+            err(format!("sim.{}[{i}] cannot be replaced: change its properties", K::MANY))
+        }
+    });
+    e.register_set(K::MANY, |s: &mut SimRef, l: Live<K>| -> RResult<()> {
+        if s.is(&l.0) { Ok(()) } else { err(format!("sim.{} cannot be replaced", K::MANY)) }
+    });
     let len = |l: &mut Live<K>| l.len().map(|n| n as INT);
     e.register_fn("len", len);
     e.register_get("len", len);
@@ -960,8 +978,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         let i = s.write(|sim| Ok(sim.species.push(data)))?;
         Ok(SpeciesRef::Table(s.clone(), i))
     });
-    e.register_fn("species", |s: &mut SimRef, i: INT| SpeciesList::new(s).numbered(i));
-    e.register_get("species", |s: &mut SimRef| SpeciesList::new(s));
     e.register_fn("mixed_species", |s: &mut SimRef, a: Dynamic, b: Dynamic| -> RResult<SpeciesRef> {
         let (a, b) = (species_index(&a)?, species_index(&b)?);
         let n = s.read(|s| s.species.len())?;
@@ -982,10 +998,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
             Ok(ParticleRef::Live(s.clone(), id))
         },
     );
-    e.register_fn("particle", |s: &mut SimRef, id: INT| ParticleList::new(s).numbered(id));
-    let particles = |s: &mut SimRef| ParticleList::new(s);
-    e.register_get("particles", particles);
-    e.register_fn("particles", particles);
 
     // walls and boundaries
     let h = host.clone();
@@ -995,10 +1007,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         h.origins.borrow_mut().walls.insert(i, Origins::of_call(&ctx));
         Ok(WallRef::Live(s.clone(), i))
     });
-    e.register_fn("wall", |s: &mut SimRef, i: INT| WallList::new(s).numbered(i));
-    let walls = |s: &mut SimRef| WallList::new(s);
-    e.register_get("walls", walls);
-    e.register_fn("walls", walls);
     e.register_fn("last_wall", |s: &mut SimRef| -> RResult<WallRef> {
         let n = s.read(|s| s.walls.len())?;
         if n == 0 {

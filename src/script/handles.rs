@@ -152,6 +152,11 @@ impl SimRef {
         SimRef(Rc::new(RefCell::new(sim)))
     }
 
+    /// Whether both are handles of the same simulation.
+    pub fn is(&self, other: &SimRef) -> bool {
+        Rc::ptr_eq(&self.0, &other.0)
+    }
+
     pub fn read<R>(&self, f: impl FnOnce(&Simulation) -> R) -> RResult<R> {
         match self.0.try_borrow() {
             Ok(s) => Ok(f(&s)),
@@ -359,6 +364,8 @@ pub trait Items: 'static {
     const MANY: &'static str;
     fn count(sim: &Simulation) -> usize;
     fn item(sim: &SimRef, i: usize) -> Self::Item;
+    /// Whether two handles are of the same item.
+    fn same(a: &Self::Item, b: &Self::Item) -> bool;
 }
 
 /// The particles, by id.
@@ -381,6 +388,9 @@ impl Items for AllParticles {
     fn item(sim: &SimRef, i: usize) -> ParticleRef {
         ParticleRef::Live(sim.clone(), i)
     }
+    fn same(a: &ParticleRef, b: &ParticleRef) -> bool {
+        matches!((a, b), (ParticleRef::Live(s, i), ParticleRef::Live(t, j)) if s.is(t) && i == j)
+    }
 }
 
 impl Items for AllWalls {
@@ -393,6 +403,9 @@ impl Items for AllWalls {
     fn item(sim: &SimRef, i: usize) -> WallRef {
         WallRef::Live(sim.clone(), i)
     }
+    fn same(a: &WallRef, b: &WallRef) -> bool {
+        matches!((a, b), (WallRef::Live(s, i), WallRef::Live(t, j)) if s.is(t) && i == j)
+    }
 }
 
 impl Items for AllSpecies {
@@ -404,6 +417,9 @@ impl Items for AllSpecies {
     }
     fn item(sim: &SimRef, i: usize) -> SpeciesRef {
         SpeciesRef::Table(sim.clone(), i)
+    }
+    fn same(a: &SpeciesRef, b: &SpeciesRef) -> bool {
+        matches!((a, b), (SpeciesRef::Table(s, i), SpeciesRef::Table(t, j)) if s.is(t) && i == j)
     }
 }
 
