@@ -224,3 +224,124 @@ fn callbacks_see_the_contacts_of_their_step() {
     let s = sim.borrow();
     assert!(s.contacts.neighbors.builds > 0);
 }
+
+/// `sim.particles[i]` and `for p in sim.particles` reach the same particles in the same order:
+/// on 10⁵ particles, a loop by index and one by iteration that fix the particles of one species
+/// and change their velocities leave the same state, bit for bit.
+#[test]
+fn loops_by_index_and_by_iteration_change_the_same_particles() {
+    let scene = |change: &str| {
+        let host = run(&format!(
+            "{SETUP}
+            import \"packing\" as packing;
+            packing::cubic_lattice(sim, s0, 50, 50, 40, 0.03, vec3(0.015, 0.015, 0.015), 0.01, 0.1);
+            for p in sim.particles {{ if p.id % 3 == 0 {{ p.species = s1; }} }}
+            {change}"
+        ))
+        .unwrap();
+        host.simulation().borrow().clone()
+    };
+    let by_index = scene(
+        "for i in 0..sim.num_particles {
+            if sim.particles[i].species == 1 {
+                sim.particles[i].fixed = true;
+                sim.particles[i].velocity = sim.particles[i].velocity * 0.5 + vec3(0, 0, i);
+            }
+        }",
+    );
+    let by_iteration = scene(
+        "for p in sim.particles {
+            if p.species == 1 {
+                p.fixed = true;
+                p.velocity = p.velocity * 0.5 + vec3(0, 0, p.id);
+            }
+        }",
+    );
+    let p = &by_index.particles;
+    assert_eq!(p.len(), 100_000);
+    assert_eq!((0..p.len()).filter(|&i| p.is_fixed(i)).count(), 33_334);
+    assert!((0..p.len()).all(|i| p.is_fixed(i) == (p.species[i] == 1)));
+    let bits = |s: &dem::prelude::Simulation| -> Vec<[u64; 4]> {
+        let p = &s.particles;
+        (0..p.len())
+            .map(|i| [p.vel[i].x.to_bits(), p.vel[i].y.to_bits(), p.vel[i].z.to_bits(), p.inv_mass[i].to_bits()])
+            .collect()
+    };
+    assert_eq!(bits(&by_index), bits(&by_iteration));
+    assert_eq!(dem::io::restart::to_string(&by_index), dem::io::restart::to_string(&by_iteration));
+}
+
+/// The live collections: length, indexing from either end, errors that name the index and the
+/// count, iteration in index order over what exists when the loop starts, conversion to an
+/// array, printing; for particles, walls and species alike.
+#[test]
+fn live_collections_index_count_and_iterate() {
+    let mut host = run(&format!(
+        "{SETUP}
+        let p = SphericalParticle();
+        p.radius = 0.01;
+        for k in 0..3 {{ p.position = vec3(0.1 * k, 0, 0); sim.add_particle(p); }}
+        let w = InfiniteWall();
+        w.set(vec3(0, 0, -1), vec3(0, 0, 0));
+        sim.add_wall(w);
+        w.set(vec3(0, 0, 1), vec3(0, 0, 1));
+        sim.add_wall(w);
+        fn check(what, got, want) {{ if got != want {{ throw `${{what}}: ${{got}}, not ${{want}}`; }} }}
+        let ps = sim.particles;
+        check(\"len\", [ps.len(), ps.len, sim.walls.len(), sim.species.len], [3, 3, 2, 2]);
+        check(\"is_empty\", ps.is_empty(), false);
+        check(\"last\", [ps[-1].id, sim.walls[-1].normal.z, sim.species[-2].index], [2, 1.0, 0]);
+        check(\"same handle\", sim.particles()[1].position.x, sim.particle(1).position.x);
+        let seen = [];
+        for p in ps {{ seen.push(p.id); sim.add_particle(p); }}
+        check(\"iteration order, the particles there at its start\", seen, [0, 1, 2]);
+        check(\"live length\", ps.len(), 6);
+        let seen = [];
+        for (w, i) in sim.walls {{ seen.push([i, w.normal.z]); }}
+        check(\"walls\", seen, [[0, -1.0], [1, 1.0]]);
+        let seen = [];
+        for s in sim.species {{ seen.push(s.stiffness); }}
+        check(\"species\", seen, [100.0, 300.0]);
+        check(\"to_array\", ps.to_array().filter(|p| p.position.x > 0.15).len(), 2);
+        check(\"printed\", `${{sim.walls}}`, `${{sim.walls.to_array()}}`);
+        sim.particles[5].velocity.x += 2;
+        check(\"compound assignment\", sim.particles[5].velocity.x, 2.0);"
+    ))
+    .unwrap();
+    assert_eq!(host.simulation().borrow().particles.vel[5].x, 2.0);
+    for (src, msg) in [
+        ("sim.particles[6]", "particle 6 does not exist (there are 6 particles)"),
+        ("sim.particles[-7]", "particle -7 does not exist (there are 6 particles)"),
+        ("sim.particle(-1)", "particle -1 does not exist (there are 6 particles)"),
+        ("sim.walls[2].position", "wall 2 does not exist (there are 2 walls)"),
+        ("sim.species[2].density = 1.0", "species 2 does not exist (there are 2 species)"),
+        ("sim.particles[0] = SphericalParticle()", "sim.particles[0] cannot be replaced: change its properties"),
+    ] {
+        let e = host.eval_line("input", src).err().unwrap_or_else(|| panic!("no error for {src}"));
+        assert!(e.to_string().contains(msg), "{src}: {e}");
+    }
+}
+
+/// A density change updates the masses (once, however many changes come before): for the
+/// script's next read of a particle, and for the Rust side when the script call ends.
+#[test]
+fn density_changes_reach_the_masses() {
+    let mut host = run(&format!(
+        "{SETUP}
+        let p = SphericalParticle();
+        p.radius = 0.01;
+        sim.add_particle(p);
+        p.species = s1;
+        sim.add_particle(p);
+        for s in sim.species {{ s.density = 1000.0; }}
+        let m = sim.particles[1].mass;
+        if m != s0.mass_from_radius(0.01) {{ throw `mass ${{m}}`; }}
+        sim.species[0].density = 2000.0;"
+    ))
+    .unwrap();
+    let mass = |rho: f64, dims: u8| dem::particles::mass_of(rho, 0.01, dims);
+    assert_eq!(host.simulation().borrow().particles.mass, [mass(2000.0, 3), mass(1000.0, 3)]);
+    host.eval_line("input", "sim.species(1).density = 500.0; sim.particle_dimensions = 2;").map(drop).unwrap();
+    assert_eq!(host.simulation().borrow().particles.mass, [mass(2000.0, 2), mass(500.0, 2)]);
+    assert!(!host.simulation().borrow().masses_stale());
+}
