@@ -2,6 +2,15 @@
 //! particles, walls, periodic boundaries, output files and the simulation handle `sim`.
 //! Names follow MercuryDPM's setters in snake case (`setSlidingFrictionCoefficient` →
 //! `sliding_friction_coefficient`); numbers may be written as integers or floats.
+//!
+//! Costs, in the number of particles N: `sim.particles`, `sim.walls` and `sim.species` are live
+//! handles ([`Live`]), so indexing, `len` and reading or setting a property of a particle, wall
+//! or species are O(1). A `for` loop over a collection, `to_array()`, printing a collection,
+//! `sim.energies()`, `sim.write_restart_file` and an `"auto"` `sim.time_step` are O(N).
+//! Deferred work is done once: a density change updates the masses at the next read of a
+//! particle or the end of the script call ([`SimRef::read_particles`]); the first change after
+//! a step, or a read of a wall's force or the energies, may compute the step's contact records
+//! ([`SimRef::write`]).
 
 use super::handles::*;
 use crate::boundary::PeriodicBoundary;
