@@ -123,9 +123,10 @@ fn register_list<K: Items>(e: &mut Engine, name: &str, text: fn(&K::Item) -> Str
     e.register_fn(K::MANY, list);
     e.register_fn(K::ONE, |s: &mut SimRef, i: INT| Live::<K>::new(s).numbered(i));
     e.register_indexer_get(|l: &mut Live<K>, i: INT| l.get(i));
-    // Rhai writes an item changed by `sim.particles[i].fixed = v` back, `sim.particles[i] = p`
-    // then `sim.particles = list`: taking the same handle and list back halves the time of such
-    // an assignment (against failed lookups); anything else cannot replace them
+    // Rhai ends `sim.particles[i].fixed = v` by writing back: `sim.particles[i] = handle`, then
+    // `sim.particles = list`. Taking back the same handle and list (nothing to do) halves the
+    // time of such an assignment, which otherwise looks both up and fails; other values are
+    // refused
     e.register_indexer_set(|l: &mut Live<K>, i: INT, h: K::Item| -> RResult<()> {
         if K::same(&h, &l.get(i)?) {
             Ok(())

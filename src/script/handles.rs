@@ -296,6 +296,7 @@ impl ParticleRef {
         match self {
             ParticleRef::Own(p) => f(&mut p.borrow_mut()),
             ParticleRef::Live(sim, id) => sim.write(|s| {
+                // the masses first: `fixed` is read from them
                 s.refresh_masses();
                 let Some(i) = s.particles.index(*id) else { return no_particle(*id) };
                 let mut d = s.particles.data(i);
@@ -423,15 +424,12 @@ impl Items for AllSpecies {
     }
 }
 
-/// A live collection of the simulation (`sim.particles`, `sim.walls`, `sim.species`): a handle,
-/// not a copy. Its length and its items are those of the simulation when they are asked for;
-/// indexing and the length are O(1), iterating makes one handle per item as the loop goes.
+/// A live collection of the simulation (`sim.particles`, `sim.walls`, `sim.species`; to scripts
+/// a `ParticleList`, `WallList`, `SpeciesList`): a handle, not a copy. Its length and items are
+/// the simulation's when asked for; indexing and the length are O(1), iterating makes one
+/// handle per item as the loop goes.
 #[derive(Debug)]
 pub struct Live<K>(pub SimRef, PhantomData<K>);
-
-pub type ParticleList = Live<AllParticles>;
-pub type WallList = Live<AllWalls>;
-pub type SpeciesList = Live<AllSpecies>;
 
 impl<K> Clone for Live<K> {
     fn clone(&self) -> Self {
