@@ -2,6 +2,15 @@
 //! particles, walls, periodic boundaries, output files and the simulation handle `sim`.
 //! Names follow MercuryDPM's setters in snake case (`setSlidingFrictionCoefficient` →
 //! `sliding_friction_coefficient`); numbers may be written as integers or floats.
+//!
+//! Costs, in the number of particles N: `sim.particles`, `sim.walls` and `sim.species` are live
+//! handles ([`Live`]), so indexing, `len` and reading or setting a property of a particle, wall
+//! or species are O(1). A `for` loop over a collection, `to_array()`, printing a collection,
+//! `sim.energies()`, `sim.write_restart_file` and an `"auto"` `sim.time_step` are O(N).
+//! Deferred work is done once: a density change updates the masses at the next read of a
+//! particle or the end of the script call ([`SimRef::read_particles`]); the first change after
+//! a step, or a read of a wall's force or the energies, may compute the step's contact records
+//! ([`SimRef::write`]).
 
 use super::handles::*;
 use crate::boundary::PeriodicBoundary;
@@ -102,6 +111,44 @@ fn species_index(d: &Dynamic) -> RResult<usize> {
     } else {
         err(format!("species must be an index or a species, got {}", d.type_name()))
     }
+}
+
+/// Register a live collection (see [`Live`]) as the type `name`: `sim.particles` (and
+/// `sim.particles()`), `sim.particle(i)`; on the collection `[i]` (negative from the end), `len`,
+/// `is_empty`, `for x in list`, `to_array()`, and printing as the array of its items.
+fn register_list<K: Items>(e: &mut Engine, name: &str, text: fn(&K::Item) -> String) {
+    e.register_type_with_name::<Live<K>>(name);
+    let list = |s: &mut SimRef| Live::<K>::new(s);
+    e.register_get(K::MANY, list);
+    e.register_fn(K::MANY, list);
+    e.register_fn(K::ONE, |s: &mut SimRef, i: INT| Live::<K>::new(s).numbered(i));
+    e.register_indexer_get(|l: &mut Live<K>, i: INT| l.get(i));
+    // Rhai ends `sim.particles[i].fixed = v` by writing back: `sim.particles[i] = handle`, then
+    // `sim.particles = list`. Taking back the same handle and list (nothing to do) halves the
+    // time of such an assignment, which otherwise looks both up and fails; other values are
+    // refused
+    e.register_indexer_set(|l: &mut Live<K>, i: INT, h: K::Item| -> RResult<()> {
+        if K::same(&h, &l.get(i)?) {
+            Ok(())
+        } else {
+            err(format!("sim.{}[{i}] cannot be replaced: change its properties", K::MANY))
+        }
+    });
+    e.register_set(K::MANY, |s: &mut SimRef, l: Live<K>| -> RResult<()> {
+        if s.is(&l.0) { Ok(()) } else { err(format!("sim.{} cannot be replaced", K::MANY)) }
+    });
+    let len = |l: &mut Live<K>| l.len().map(|n| n as INT);
+    e.register_fn("len", len);
+    e.register_get("len", len);
+    e.register_fn("is_empty", |l: &mut Live<K>| l.is_empty());
+    e.register_fn("to_array", |l: &mut Live<K>| l.to_array());
+    e.register_iterator_result::<Live<K>, K::Item>();
+    let show = move |l: &mut Live<K>| -> RResult<String> {
+        let items = l.clone().into_iter().map(|h| h.map(|h| text(&h))).collect::<RResult<Vec<_>>>()?;
+        Ok(format!("[{}]", items.join(", ")))
+    };
+    e.register_fn("to_string", show);
+    e.register_fn("to_debug", show);
 }
 
 /// Register everything.
@@ -367,6 +414,7 @@ fn register_species(e: &mut Engine) {
     });
     e.register_fn("to_string", |s: &mut SpeciesRef| species_text(s));
     e.register_fn("to_debug", |s: &mut SpeciesRef| species_text(s));
+    register_list::<AllSpecies>(e, "SpeciesList", species_text);
 }
 
 fn species_text(s: &SpeciesRef) -> String {
@@ -485,7 +533,7 @@ fn register_particle(e: &mut Engine) {
     e.register_get("mass", |p: &mut ParticleRef| -> RResult<FLOAT> {
         match p {
             ParticleRef::Live(sim, id) => sim
-                .read(|s| s.particles.index(*id).map(|i| s.particles.mass[i]))?
+                .read_particles(|s| s.particles.index(*id).map(|i| s.particles.mass[i]))?
                 .map_or_else(|| err(format!("particle {id} does not exist")), Ok),
             ParticleRef::Own(_) => {
                 err("the mass is known once the particle is added (it follows from its species' density)")
@@ -494,6 +542,7 @@ fn register_particle(e: &mut Engine) {
     });
     e.register_fn("to_string", |p: &mut ParticleRef| particle_text(p));
     e.register_fn("to_debug", |p: &mut ParticleRef| particle_text(p));
+    register_list::<AllParticles>(e, "ParticleList", particle_text);
 }
 
 fn particle_text(p: &ParticleRef) -> String {
@@ -636,6 +685,7 @@ fn register_wall(e: &mut Engine) {
     });
     e.register_fn("to_string", |w: &mut WallRef| wall_text(w));
     e.register_fn("to_debug", |w: &mut WallRef| wall_text(w));
+    register_list::<AllWalls>(e, "WallList", wall_text);
 }
 
 fn wall_text(w: &WallRef) -> String {
@@ -725,11 +775,9 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         SimRef,
         "time_step",
         |s: &mut SimRef| -> RResult<FLOAT> {
-            s.read(
-                |s| {
-                    if s.time_step_auto { s.auto_time_step().or_else(|e| err(e.to_string())) } else { Ok(s.time_step) }
-                },
-            )?
+            s.read_particles(|s| {
+                if s.time_step_auto { s.auto_time_step().or_else(|e| err(e.to_string())) } else { Ok(s.time_step) }
+            })?
         },
         |s: &mut SimRef, v: f64| {
             let v = positive("time_step", v)?;
@@ -855,7 +903,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
                     s.system_dimensions = d as u8;
                 } else {
                     s.particle_dimensions = d as u8;
-                    s.update_masses();
+                    s.defer_mass_update();
                 }
                 Ok(())
             })
@@ -936,17 +984,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         let i = s.write(|sim| Ok(sim.species.push(data)))?;
         Ok(SpeciesRef::Table(s.clone(), i))
     });
-    e.register_fn("species", |s: &mut SimRef, i: INT| -> RResult<SpeciesRef> {
-        let n = s.read(|s| s.species.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("species {i} does not exist (there are {n} species)"));
-        }
-        Ok(SpeciesRef::Table(s.clone(), i as usize))
-    });
-    e.register_get("species", |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.species.len())?;
-        Ok((0..n).map(|i| Dynamic::from(SpeciesRef::Table(s.clone(), i))).collect())
-    });
     e.register_fn("mixed_species", |s: &mut SimRef, a: Dynamic, b: Dynamic| -> RResult<SpeciesRef> {
         let (a, b) = (species_index(&a)?, species_index(&b)?);
         let n = s.read(|s| s.species.len())?;
@@ -967,19 +1004,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
             Ok(ParticleRef::Live(s.clone(), id))
         },
     );
-    e.register_fn("particle", |s: &mut SimRef, id: INT| -> RResult<ParticleRef> {
-        let n = s.read(|s| s.particles.len())?;
-        if id < 0 || id as usize >= n {
-            return err(format!("particle {id} does not exist (there are {n} particles)"));
-        }
-        Ok(ParticleRef::Live(s.clone(), id as usize))
-    });
-    let particles = |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.particles.len())?;
-        Ok((0..n).map(|i| Dynamic::from(ParticleRef::Live(s.clone(), i))).collect())
-    };
-    e.register_get("particles", particles);
-    e.register_fn("particles", particles);
 
     // walls and boundaries
     let h = host.clone();
@@ -989,19 +1013,6 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         h.origins.borrow_mut().walls.insert(i, Origins::of_call(&ctx));
         Ok(WallRef::Live(s.clone(), i))
     });
-    e.register_fn("wall", |s: &mut SimRef, i: INT| -> RResult<WallRef> {
-        let n = s.read(|s| s.walls.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("wall {i} does not exist (there are {n} walls)"));
-        }
-        Ok(WallRef::Live(s.clone(), i as usize))
-    });
-    let walls = |s: &mut SimRef| -> RResult<Array> {
-        let n = s.read(|s| s.walls.len())?;
-        Ok((0..n).map(|i| Dynamic::from(WallRef::Live(s.clone(), i))).collect())
-    };
-    e.register_get("walls", walls);
-    e.register_fn("walls", walls);
     e.register_fn("last_wall", |s: &mut SimRef| -> RResult<WallRef> {
         let n = s.read(|s| s.walls.len())?;
         if n == 0 {
@@ -1047,6 +1058,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
     e.register_fn("energies", |s: &mut SimRef| -> RResult<rhai::Map> {
         // a write: the contacts of a deferred evaluation are recorded first
         s.write(|s| {
+            s.refresh_masses();
             let en = s.energies();
             let mut m = rhai::Map::new();
             m.insert("gravitational".into(), en.gravitational.into());
@@ -1093,7 +1105,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
     let h = host.clone();
     e.register_fn("write_restart_file", move |s: &mut SimRef, path: &str| -> RResult<()> {
         let p = h.script_path(path)?;
-        let text = s.read(crate::io::restart::to_string)?;
+        let text = s.read_particles(crate::io::restart::to_string)?;
         crate::io::writer::write_atomic(&p, &text).or_else(|e| err(format!("cannot write {e}")))
     });
     let _ = host;
