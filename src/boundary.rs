@@ -154,6 +154,12 @@ impl MinImage {
             | wrap_axis(&mut x.z, lo[2], hi[2], p[2])
     }
 
+    /// Whether |d| > L/2 − margin on some periodic axis (where [`MinImage::apply`] changes d, or
+    /// may after each end moves by margin/2).
+    pub fn near_half_period(&self, d: &Vec3, margin: f64) -> bool {
+        (0..3).any(|k| self.period[k] != 0.0 && d[k].abs() > self.half[k] - margin)
+    }
+
     /// Reduce a separation vector to its nearest image: d ∓ L where |d| > L/2.
     #[inline(always)]
     pub fn apply(&self, d: &mut Vec3) {

@@ -70,6 +70,12 @@ pub fn force_block(n: usize) -> usize {
 pub struct NeighborList {
     /// Candidate pairs (P, I) as storage indices, id(P) < id(I).
     pub pairs: Vec<[u32; 2]>,
+    /// Per pair (with a periodic boundary; else empty), whether its separation may need the
+    /// minimum image before the next build: it did at the build, or it lies within twice the
+    /// skin of half a period on some periodic axis. Elsewhere x_P − x_I is its own nearest image
+    /// until a boundary moves P or I ([`NeighborList::wrapped`]): particles move less than
+    /// skin/2 between builds.
+    pub image: Vec<bool>,
     /// Particles per force block of the index below.
     pub block: usize,
     /// `pairs[block_pairs[t]..block_pairs[t + 1]]`: the pairs whose P lies in force block t.
@@ -583,6 +589,7 @@ impl NeighborList {
     pub fn pair_bytes(&self) -> usize {
         let pairs = |v: &Vec<[u32; 2]>| v.capacity() * std::mem::size_of::<[u32; 2]>();
         pairs(&self.pairs)
+            + self.image.capacity()
             + self.cross.capacity() * 4
             + self.cross_found.capacity() * std::mem::size_of::<(u32, u32)>()
             + self.search.iter().map(|b| pairs(&b.pairs)).sum::<usize>()
@@ -599,6 +606,7 @@ impl NeighborList {
     pub fn release(&mut self) {
         self.invalidate();
         self.pairs = Vec::new();
+        self.image = Vec::new();
         self.cross = Vec::new();
         self.cross_found = Vec::new();
         self.pos_at_build = Vec::new();
@@ -671,6 +679,7 @@ impl NeighborList {
     pub fn build(&mut self, p: &Particles, boundaries: &[PeriodicBoundary], mi: &MinImage, parallel: bool) {
         let n = p.len();
         self.pairs.clear();
+        self.image.clear();
         self.builds += 1;
         self.valid = true;
         self.parallel = parallel;
@@ -764,6 +773,21 @@ impl NeighborList {
         let by_partner: fn(&mut [[u32; 2]]) = |run| run.sort_unstable_by_key(|pr| pr[1]);
         counting_sort(&mut self.cell_start, n, &by_p, &mut self.pairs, parts, Some(by_partner));
         self.index_blocks(n, force_block(n));
+        self.mark_images(p, mi);
+    }
+
+    /// [`NeighborList::image`] of the pairs just found.
+    fn mark_images(&mut self, p: &Particles, mi: &MinImage) {
+        self.image.clear();
+        if !mi.any() {
+            return;
+        }
+        snug(&mut self.image, self.pairs.len());
+        let margin = 2.0 * self.skin;
+        self.image.extend(self.pairs.iter().map(|pr| {
+            let d = p.pos[pr[0] as usize] - p.pos[pr[1] as usize];
+            mi.near_half_period(&d, margin)
+        }));
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with

@@ -196,10 +196,10 @@ impl PairSprings {
         }
     }
 
-    /// Fill with `springs(k)` for pairs 0..n, keeping all three springs with `rolling` (the
-    /// memory is kept where the kind stays, else given back).
-    pub(crate) fn refill(&mut self, rolling: bool, n: usize, springs: impl Fn(usize) -> History) {
-        fn fill<H: Springs>(v: &mut Vec<H>, n: usize, springs: impl Fn(usize) -> History) {
+    /// Fill with `springs(k)` for pairs 0..n (called in that order), keeping all three springs
+    /// with `rolling` (the memory is kept where the kind stays, else given back).
+    pub(crate) fn refill(&mut self, rolling: bool, n: usize, mut springs: impl FnMut(usize) -> History) {
+        fn fill<H: Springs>(v: &mut Vec<H>, n: usize, mut springs: impl FnMut(usize) -> History) {
             v.clear();
             crate::neighbor::snug(v, n);
             v.extend((0..n).map(|k| H::from_history(&springs(k))));
@@ -208,7 +208,7 @@ impl PairSprings {
             (PairSprings::Sliding(v), false) => fill(v, n, springs),
             (PairSprings::Full(v), true) => fill(v, n, springs),
             (me, false) => *me = PairSprings::Sliding((0..n).map(|k| springs(k).sliding).collect()),
-            (me, true) => *me = PairSprings::Full((0..n).map(springs).collect()),
+            (me, true) => *me = PairSprings::Full((0..n).map(&mut springs).collect()),
         }
     }
 

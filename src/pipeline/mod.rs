@@ -67,10 +67,15 @@ impl Simulation {
         self.resolve_pair_table();
         self.update_model();
         self.ensure_skin();
+        let mut wrapped = false;
         for i in 0..self.particles.len() {
             for b in &self.boundaries {
-                b.wrap(&mut self.particles.pos[i]);
+                wrapped |= b.wrap(&mut self.particles.pos[i]);
             }
+        }
+        if wrapped {
+            // the list's pairs took their periodic images from the old positions
+            self.contacts.neighbors.invalidate();
         }
         if !self.forces_valid {
             self.compute_forces();
@@ -445,17 +450,19 @@ impl Simulation {
         self.adapt_skin();
         let c = &mut self.contacts;
         let p = &self.particles;
-        // carry the spring history of open contacts to the new list, keyed by particle ids
-        let mut carried: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
+        // carry the springs of open contacts to the new list: from the old list by storage
+        // indices (both lists are sorted by (P, I), and indices stay put between builds: a
+        // merge, no hashing), and by particle ids from `pending_pair_history` (a restart file, a
+        // memory reorder)
+        let pending: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
+        let mut carried: Vec<([u32; 2], History)> = Vec::new();
         if c.model.friction {
             for (k, pr) in c.neighbors.pairs.iter().enumerate() {
-                let (a, b) = (pr[0] as usize, pr[1] as usize);
                 if c.pair_touch.get(k).copied().unwrap_or(false)
-                    && a < p.len()
-                    && b < p.len()
+                    && (pr[1] as usize) < p.len()
                     && let Some(h) = c.pair_hist.get(k)
                 {
-                    carried.insert((p.id[a], p.id[b]), h);
+                    carried.push((*pr, h));
                 }
             }
         }
@@ -482,12 +489,23 @@ impl Simulation {
             snug(&mut c.pair_torque, np);
             c.pair_torque.resize(np, [Vec3::zeros(); 2]);
             let pairs = &c.neighbors.pairs;
+            let mut at = 0;
             c.pair_hist.refill(c.model.rolling, np, |k| {
-                let (ia, ib) = (p.id[pairs[k][0] as usize], p.id[pairs[k][1] as usize]);
-                match carried.get(&(ia, ib)) {
+                let pr = pairs[k];
+                while at < carried.len() && carried[at].0 < pr {
+                    at += 1;
+                }
+                if at < carried.len() && carried[at].0 == pr {
+                    return carried[at].1;
+                }
+                if pending.is_empty() {
+                    return History::default();
+                }
+                let (ia, ib) = (p.id[pr[0] as usize], p.id[pr[1] as usize]);
+                match pending.get(&(ia, ib)) {
                     Some(h) => *h,
                     // the same contact seen from the other side: springs point the other way
-                    None => carried.get(&(ib, ia)).map_or_else(History::default, |h| History {
+                    None => pending.get(&(ib, ia)).map_or_else(History::default, |h| History {
                         sliding: -h.sliding,
                         rolling: -h.rolling,
                         torsion: -h.torsion,

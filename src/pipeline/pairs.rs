@@ -4,7 +4,7 @@
 //! the tangential spring of friction ([`friction::apply`]) and the torques of both sides. F is
 //! added to P and −F to I, in pair order, force block by force block ([`crate::neighbor`]).
 
-use super::shared::{Bodies, Laws, cut};
+use super::shared::{Bodies, Laws, cut, head_split};
 use crate::boundary::MinImage;
 use crate::contact::friction::Springs;
 use crate::contact::{friction, normal};
@@ -29,13 +29,15 @@ impl Simulation {
         self.contacts.neighbors.ensure_blocks(n);
         let (b, force, torque) = Bodies::split(&mut self.particles);
         let c = &mut self.contacts;
-        let ctx = PairCtx { b, laws: Laws::new(&c.pair_table, c.table_species), mi, dt: self.time_step };
         let nb = &c.neighbors;
+        let wrapped = &nb.wrapped[..];
+        let ctx = PairCtx { b, laws: Laws::new(&c.pair_table, c.table_species), mi, wrapped, dt: self.time_step };
         let whole = Block {
             first: 0,
             force: &mut *force,
             torque: &mut *torque,
             pairs: &nb.pairs,
+            image: &nb.image,
             out: PairOut {
                 force: &mut c.pair_force,
                 touch: &mut c.pair_touch,
@@ -49,18 +51,18 @@ impl Simulation {
         // a scene too large for the caches waits on its partners' positions: fetch them ahead
         let ahead = n >= self.parallel.prefetch_from;
         let own = |b: Block<H>| match (store, ahead) {
-            (true, false) => {
-                ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, false>(b.pairs, b.out, b.force, b.torque, b.first)
-            }
-            (true, true) => {
-                ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, true>(b.pairs, b.out, b.force, b.torque, b.first)
-            }
-            (false, false) => {
-                ctx.pairs::<H, FRICTION, PERIODIC, false, false, false>(b.pairs, b.out, b.force, b.torque, b.first)
-            }
-            (false, true) => {
-                ctx.pairs::<H, FRICTION, PERIODIC, false, false, true>(b.pairs, b.out, b.force, b.torque, b.first)
-            }
+            (true, false) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, false>(
+                b.pairs, b.image, b.out, b.force, b.torque, b.first,
+            ),
+            (true, true) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, true>(
+                b.pairs, b.image, b.out, b.force, b.torque, b.first,
+            ),
+            (false, false) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, false>(
+                b.pairs, b.image, b.out, b.force, b.torque, b.first,
+            ),
+            (false, true) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, true>(
+                b.pairs, b.image, b.out, b.force, b.torque, b.first,
+            ),
         };
         whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
         if nb.cross.is_empty() {
@@ -108,6 +110,9 @@ struct Block<'a, H> {
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     pairs: &'a [[u32; 2]],
+    /// Per pair, whether its separation may need a periodic image
+    /// ([`crate::neighbor::NeighborList::image`]).
+    image: &'a [bool],
     out: PairOut<'a, H>,
 }
 
@@ -137,6 +142,7 @@ impl<'a, H: Send> Block<'a, H> {
         let (fa, fb) = self.force.split_at_mut(particles);
         let (ta, tb) = cut(self.torque, particles);
         let (pa, pb) = self.pairs.split_at(pairs);
+        let (ia, ib) = head_split(self.image, pairs);
         let PairOut { force, touch, hist, torque } = self.out;
         let (oa, ob) = force.split_at_mut(pairs);
         let (ua, ub) = touch.split_at_mut(pairs);
@@ -148,6 +154,7 @@ impl<'a, H: Send> Block<'a, H> {
                 force: fa,
                 torque: ta,
                 pairs: pa,
+                image: ia,
                 out: PairOut { force: oa, touch: ua, hist: ha, torque: qa },
             },
             Block {
@@ -155,6 +162,7 @@ impl<'a, H: Send> Block<'a, H> {
                 force: fb,
                 torque: tb,
                 pairs: pb,
+                image: ib,
                 out: PairOut { force: ob, touch: ub, hist: hb, torque: qb },
             },
         )
@@ -201,6 +209,8 @@ struct PairCtx<'a> {
     b: Bodies<'a>,
     laws: Laws<'a>,
     mi: &'a MinImage,
+    /// Per particle, moved by a periodic boundary since the build: its pairs may need an image.
+    wrapped: &'a [bool],
     dt: f64,
 }
 
@@ -224,6 +234,7 @@ impl PairCtx<'_> {
     >(
         &self,
         pairs: &[[u32; 2]],
+        image: &[bool],
         out: PairOut<H>,
         force: &mut [Vec3],
         torque: &mut [Vec3],
@@ -233,6 +244,7 @@ impl PairCtx<'_> {
         // pairs: one bounds check on an index then covers all the arrays it reads
         let ctx = PairCtx { b: self.b.same_length(), ..*self };
         let m = pairs.len();
+        let image = if PERIODIC { &image[..m] } else { image };
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist_out, torque_out) =
             if FRICTION { (&mut out.hist[..m], &mut out.torque[..m]) } else { (out.hist, out.torque) };
@@ -251,7 +263,10 @@ impl PairCtx<'_> {
             // the springs are updated in place; without friction there are none
             let mut none = H::default();
             let hist = if FRICTION { &mut hist_out[k] } else { &mut none };
-            let Some((f, tq)) = ctx.pair::<H, FRICTION, PERIODIC>(a, b, hist) else {
+            // the minimum image only where it may change d: a pair across a periodic boundary
+            // at the build, or one of a particle that a boundary moved since
+            let image = PERIODIC && (image[k] || ctx.wrapped[a] || ctx.wrapped[b]);
+            let Some((f, tq)) = ctx.pair::<H, FRICTION>(a, b, image, hist) else {
                 if keep {
                     touch[k] = false;
                 }
@@ -300,14 +315,16 @@ impl PairCtx<'_> {
 
     /// Contact force on P (= a) and torques on P and I of one pair, or `None` if not touching.
     #[inline(always)]
-    fn pair<H: Springs, const FRICTION: bool, const PERIODIC: bool>(
+    /// d = x_P − x_I, reduced to the nearest image if `image`.
+    fn pair<H: Springs, const FRICTION: bool>(
         &self,
         a: usize,
         b: usize,
+        image: bool,
         hist: &mut H,
     ) -> Option<(Vec3, [Vec3; 2])> {
         let mut d = self.b.pos[a] - self.b.pos[b];
-        if PERIODIC {
+        if image {
             self.mi.apply(&mut d);
         }
         let (ra, rb) = (self.b.radius[a], self.b.radius[b]);

@@ -11,6 +11,11 @@ pub(super) fn cut<T>(s: &mut [T], k: usize) -> (&mut [T], &mut [T]) {
     if s.is_empty() { (&mut [], &mut []) } else { s.split_at_mut(k) }
 }
 
+/// `s` split after `k` elements, or two empty halves of an empty `s` (as [`cut`], shared).
+pub(super) fn head_split<T>(s: &[T], k: usize) -> (&[T], &[T]) {
+    if s.is_empty() { (s, s) } else { s.split_at(k) }
+}
+
 /// The first `n` elements of `s`, or `s` if it is empty (as [`cut`]).
 pub(super) fn head<T>(s: &[T], n: usize) -> &[T] {
     if s.is_empty() { s } else { &s[..n] }
