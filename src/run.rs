@@ -14,7 +14,7 @@ use crate::advisor::{self, BlowUp};
 use crate::error::{Error, Result};
 use crate::io::OutputWriter;
 use crate::math::Vec3;
-use crate::pipeline::SpeedStats;
+use crate::pipeline::{Records, SpeedStats};
 use crate::simulation::Simulation;
 use std::cell::RefCell;
 use std::path::PathBuf;
@@ -271,6 +271,7 @@ pub fn run(
     };
     let mut awake: Option<KeepAwake> = None;
     let result = (|| -> Result<()> {
+        let mut stopping;
         loop {
             {
                 let mut s = sim.borrow_mut();
@@ -299,8 +300,18 @@ pub fn run(
                 // only if the after_step callback asks (or changes the state)
                 let mut s = sim.borrow_mut();
                 let next = s.steps + 1;
-                let record = before || writer.is_due(&s, next) || watch.as_ref().is_some_and(|w| w.energy_due(next));
-                s.compute_forces_with(record);
+                stopping = ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed));
+                let last = s.time + s.time_step >= t_end || ctl.max_steps.is_some_and(|m| summary.steps + 1 >= m);
+                let records = if before || writer.is_due(&s, next) || watch.as_ref().is_some_and(|w| w.energy_due(next))
+                {
+                    Records::Read
+                } else if after || stopping || last {
+                    // a restart file after a stop, the state a run leaves, or the callback
+                    Records::Maybe
+                } else {
+                    Records::Unread
+                };
+                s.compute_forces_with(records);
             }
             if after {
                 hooks.after_step(sim)?;
@@ -316,9 +327,8 @@ pub fn run(
             if let Some(w) = watch.as_mut() {
                 w.check(&mut sim.borrow_mut())?;
             }
-            if let Some(stop) = &ctl.stop
-                && stop.load(Ordering::Relaxed)
-            {
+            // a stop asked for after this step's evaluation is taken at the next step
+            if stopping {
                 let mut s = sim.borrow_mut();
                 s.record_contacts();
                 s.sync_velocities();

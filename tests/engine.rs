@@ -562,8 +562,8 @@ fn deferred_contact_records_equal_the_recorded_ones() {
         for s in [&mut a, &mut b] {
             s.integrate_before_forces();
         }
-        a.compute_forces_with(false);
-        b.compute_forces_with(true);
+        a.compute_forces_with(dem::pipeline::Records::Unread);
+        b.compute_forces_with(dem::pipeline::Records::Read);
         assert!(a.contacts.wall_contacts.is_empty(), "the evaluation must defer its records");
         assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
         a.record_contacts();

@@ -348,16 +348,20 @@ impl Simulation {
 
     /// Step 4: all contact forces and body forces at the current positions and velocities.
     pub fn compute_forces(&mut self) {
-        self.compute_forces_with(true);
+        self.compute_forces_with(Records::Read);
     }
 
-    /// Step 4, recording the contacts (each pair's force and touching flag, the wall contacts)
-    /// only with `record`, with friction (the springs are state), with Gear's integrator (its
-    /// corrector moves the particles before anything could ask), or within
-    /// [`DEFER_BACKOFF`] steps after deferred records were needed; otherwise the records are
-    /// deferred: [`Simulation::record_contacts`] computes them from the state if asked before
-    /// the next drift. The forces on particles and walls are the same either way.
-    pub fn compute_forces_with(&mut self, record: bool) {
+    /// Step 4, recording the contacts (each pair's force and torques, touching flags, the wall
+    /// contacts) as `records` says they are read. Frictionless, records that may not be read
+    /// are deferred unless Gear's integrator runs (its corrector moves the particles before
+    /// anything could ask) or deferred records were needed within [`DEFER_BACKOFF`] steps:
+    /// [`Simulation::record_contacts`] computes them from the state if asked before the next
+    /// drift. With friction an evaluation cannot be repeated (it moves the springs on): it
+    /// records unless the records are [`Records::Unread`], and keeps the springs, the touching
+    /// flags and the wall contacts (state) always. The forces on particles and walls are the
+    /// same either way.
+    pub fn compute_forces_with(&mut self, records: Records) {
+        let record = records == Records::Read;
         let defer = !record
             && !self.contacts.model.friction
             && self.integrator.split().is_some()
@@ -395,9 +399,10 @@ impl Simulation {
         if friction {
             // the pair pass updates the springs in place, as kept: sliding alone or all three
             let mut springs = std::mem::take(&mut self.contacts.pair_hist);
+            let record = records != Records::Unread;
             match &mut springs {
-                PairSprings::Sliding(h) => self.friction_pair_pass(&mi, periodic, h),
-                PairSprings::Full(h) => self.friction_pair_pass(&mi, periodic, h),
+                PairSprings::Sliding(h) => self.friction_pair_pass(&mi, periodic, record, h),
+                PairSprings::Full(h) => self.friction_pair_pass(&mi, periodic, record, h),
             }
             self.contacts.pair_hist = springs;
         } else {
@@ -414,12 +419,13 @@ impl Simulation {
         self.forces_valid = true;
     }
 
-    /// The frictional pair pass (always recording: the springs are state).
-    fn friction_pair_pass<H: Springs>(&mut self, mi: &MinImage, periodic: bool, springs: &mut [H]) {
-        if periodic {
-            self.pair_pass::<H, true, true, true>(mi, springs);
-        } else {
-            self.pair_pass::<H, true, false, true>(mi, springs);
+    /// The frictional pair pass, recording each pair's force and torques with `record`.
+    fn friction_pair_pass<H: Springs>(&mut self, mi: &MinImage, periodic: bool, record: bool, springs: &mut [H]) {
+        match (periodic, record) {
+            (true, true) => self.pair_pass::<H, true, true, true>(mi, springs),
+            (true, false) => self.pair_pass::<H, true, true, false>(mi, springs),
+            (false, true) => self.pair_pass::<H, true, false, true>(mi, springs),
+            (false, false) => self.pair_pass::<H, true, false, false>(mi, springs),
         }
     }
 
@@ -516,6 +522,19 @@ impl Simulation {
             c.pair_hist.release();
         }
     }
+}
+
+/// Who reads the contact records of a force evaluation ([`Simulation::compute_forces_with`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Records {
+    /// Something reads them after the evaluation (an output, the energy check, a `before_step`
+    /// callback after the next drift): recorded.
+    Read,
+    /// Something may ask for them (an `after_step` callback, the end of a run): frictionless
+    /// evaluations defer them, frictional ones record them.
+    Maybe,
+    /// Nothing reads them before the next evaluation.
+    Unread,
 }
 
 /// Where the time loop is inside a step (see the module documentation on fusion).

@@ -244,7 +244,9 @@ impl PairCtx<'_> {
         // pairs: one bounds check on an index then covers all the arrays it reads
         let ctx = PairCtx { b: self.b.same_length(), ..*self };
         let m = pairs.len();
-        let image = if PERIODIC { &image[..m] } else { image };
+        // no images to take where a forced full model meets a scene without periodic boundaries
+        let periodic = PERIODIC && !image.is_empty();
+        let image = if periodic { &image[..m] } else { image };
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist_out, torque_out) =
             if FRICTION { (&mut out.hist[..m], &mut out.torque[..m]) } else { (out.hist, out.torque) };
@@ -265,9 +267,10 @@ impl PairCtx<'_> {
             let hist = if FRICTION { &mut hist_out[k] } else { &mut none };
             // the minimum image only where it may change d: a pair across a periodic boundary
             // at the build, or one of a particle that a boundary moved since
-            let image = PERIODIC && (image[k] || ctx.wrapped[a] || ctx.wrapped[b]);
+            let image = periodic && (image[k] || ctx.wrapped[a] || ctx.wrapped[b]);
             let Some((f, tq)) = ctx.pair::<H, FRICTION>(a, b, image, hist) else {
-                if keep {
+                // with friction the touching flags are state: a rebuild carries springs by them
+                if keep || FRICTION {
                     touch[k] = false;
                 }
                 // an open contact loses its springs; most candidates never had any: no store
@@ -276,12 +279,14 @@ impl PairCtx<'_> {
                 }
                 continue;
             };
-            if keep {
+            if keep || FRICTION {
                 touch[k] = true;
-                pair_force[k] = f;
             }
-            if FRICTION {
-                torque_out[k] = tq;
+            if keep {
+                pair_force[k] = f;
+                if FRICTION {
+                    torque_out[k] = tq;
+                }
             }
             let (a, b) = (a_at, b_at);
             if a != cur {
