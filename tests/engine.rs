@@ -61,6 +61,49 @@ fn only_scenes_that_rotate_store_the_rotational_state() {
 }
 
 #[test]
+fn orientations_are_integrated_only_where_something_reads_them() {
+    // a rough pair, one particle spinning: friction turns both; `files` keeps MercuryDPM's
+    // default outputs (the .data file writes orientations), `observed` stands for a callback
+    let scene = |files: bool, observed: bool| {
+        let mut sim = Simulation::new("turn");
+        sim.species.push(species(SpeciesKind::LinearViscoelasticSlidingFriction, 0.5));
+        sim.gravity = vec3(0.0, 0.0, -9.81);
+        if !files {
+            sim.output.set_file_type(FileType::NoFile);
+        }
+        sim.orientation_observed = observed;
+        sim.add_particle(&particle(vec3(0.0, 0.0, 0.0), vec3(0.0, 0.0, 0.0), 0.005)).unwrap();
+        let spun = ParticleData {
+            angular_velocity: vec3(3.0, 0.0, 2.0),
+            ..particle(vec3(0.0, 0.0, 0.0099), Vec3::zeros(), 0.005)
+        };
+        sim.add_particle(&spun).unwrap();
+        sim.time_step = 1e-5;
+        sim.prepare().unwrap();
+        for _ in 0..200 {
+            sim.step();
+        }
+        sim
+    };
+    let unread = scene(false, false);
+    assert!(unread.contacts.model.rotation && !unread.contacts.model.orientation);
+    assert!(
+        unread.particles.ang_vel[1] != Vec3::zeros() && unread.particles.orientation[1] == dem::math::Quat::IDENTITY
+    );
+    let line = dem::advisor::model_report(&unread).line();
+    assert!(line.contains("orientations (no output file writes them"), "{line}");
+    for read in [scene(true, false), scene(false, true)] {
+        assert!(read.contacts.model.orientation);
+        assert!(read.particles.orientation[1] != dem::math::Quat::IDENTITY);
+        assert!(!dem::advisor::model_report(&read).line().contains("orientations"));
+        // nothing else depends on them: the same motion to the bit
+        assert_eq!(bits(&unread.particles.pos), bits(&read.particles.pos));
+        assert_eq!(bits(&unread.particles.vel), bits(&read.particles.vel));
+        assert_eq!(bits(&unread.particles.ang_vel), bits(&read.particles.ang_vel));
+    }
+}
+
+#[test]
 fn contact_across_a_periodic_boundary_acts_on_the_real_particles() {
     let run = |periodic: bool, shift: f64| {
         let mut sim = Simulation::new("p");

@@ -196,4 +196,36 @@ mod tests {
         assert!((f.norm() - 0.5).abs() < 1e-12);
         assert!((h.sliding.x * 100.0 - 0.5).abs() < 1e-12);
     }
+
+    #[test]
+    fn the_sliding_spring_alone_gives_the_same_bits_as_all_three() {
+        let mut p = ContactParams::new(SpeciesKind::LinearViscoelasticFriction);
+        p.sliding_stiffness = 100.0;
+        p.sliding_dissipation = 0.01;
+        p.sliding_friction = 0.3;
+        p.sliding_friction_static = 0.4;
+        let kin = Kinematics {
+            normal: Vec3::new(0.6, 0.0, 0.8),
+            v_rel: Vec3::new(1.0, -0.5, 0.2),
+            v_n: 0.76,
+            w_rel: Vec3::new(0.0, 3.0, 1.0),
+            v_centres: Vec3::new(0.3, 0.1, -0.2),
+            distance: 0.0099,
+            r_eff: 0.0025,
+        };
+        let (mut full, mut alone) = (History::default(), Vec3::zeros());
+        for step in 0..40 {
+            let fa = apply::<History>(&p, &mut full, &kin, 0.5 + 0.01 * step as f64, 1e-3);
+            let fb = apply::<Vec3>(&p, &mut alone, &kin, 0.5 + 0.01 * step as f64, 1e-3);
+            assert_eq!(fa, fb);
+            assert_eq!(full.sliding, alone);
+        }
+        // with rolling friction only all three springs turn the particle
+        p.rolling_friction = 0.1;
+        p.rolling_friction_static = 0.1;
+        p.rolling_stiffness = 40.0;
+        let (_, torque) = apply::<History>(&p, &mut full, &kin, 0.5, 1e-3);
+        assert!(torque != Vec3::zeros() && full.rolling != Vec3::zeros());
+        assert!(p.has_rolling_or_torsion());
+    }
 }
