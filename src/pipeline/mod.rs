@@ -21,8 +21,15 @@
 //! the body and wall forces of step 4 in the same pass (when no `before_step` callback can move
 //! things in between). Fused or not, the numbers are the same. Likewise the contact records
 //! (each pair's force, the wall contacts, the walls' force sums) are kept only for evaluations
-//! something reads them after ([`Simulation::compute_forces_with`]); otherwise
-//! [`Simulation::record_contacts`] computes them again from the unchanged state when asked.
+//! something reads them after ([`Simulation::compute_forces_with`], [`Records`]); otherwise
+//! [`Simulation::record_contacts`] computes them again from the unchanged state when asked
+//! (frictionless), or nothing can ask (a frictional evaluation moves its springs on, so the
+//! runner says beforehand whether its records may be read).
+//!
+//! Only what the scene needs is computed ([`crate::simulation::Model`]): the friction kernel
+//! only with friction, the rolling and torsion springs only where some species pair has that
+//! friction, angular velocities only with friction or spin, orientations only where something
+//! reads them, the minimum image only for pairs near a periodic boundary.
 //!
 //! The passes over memory live in files of their own: `particles.rs` (kinematics and body
 //! forces), `walls.rs` (particle-wall contacts), `pairs.rs` (particle-particle contacts), with
