@@ -464,9 +464,10 @@ fn springs_by_id(s: &Simulation) -> Vec<((u32, i64), [u64; 3])> {
         .neighbors
         .pairs
         .iter()
-        .zip(&c.pair_hist)
+        .enumerate()
+        .filter_map(|(k, pr)| c.pair_hist.get(k).map(|h| (pr, h)))
         .filter(|(_, h)| h.sliding != Vec3::zeros())
-        .map(|(pr, h)| pair(pr, h))
+        .map(|(pr, h)| pair(pr, &h))
         .chain(
             c.wall_contacts
                 .iter()
