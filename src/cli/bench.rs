@@ -63,14 +63,19 @@ pub struct BenchResult {
     pub threads: usize,
     pub steps: u64,
     pub seconds: f64,
-    /// Contacts per particle at the end, each pair counted for both particles (coordination).
+    /// Contacts per moving particle at the end (coordination): a pair of moving particles counts
+    /// for both, a pair with a fixed one (chute-N's base) for the moving one; walls do not count.
     pub contacts_per_particle: f64,
     pub peak_bytes: u64,
     pub baseline_bytes: u64,
     /// Candidate pairs of the neighbour list at the end, and the bytes held for them.
     pub pairs: usize,
     pub pair_bytes: u64,
+    /// Translational kinetic energy Σ ½ m v² of the moving particles (J).
     pub kinetic_energy: f64,
+    /// Rotational kinetic energy Σ ½ I ω² (J; 0 where nothing rotates).
+    pub rotational_energy: f64,
+    /// Mean height of the moving particles (m).
     pub mean_z: f64,
     /// The model the scene needs ([`crate::simulation::Model`] as `friction+rotation`).
     pub model: String,
@@ -89,7 +94,7 @@ impl BenchResult {
 
     fn line(&self) -> String {
         format!(
-            "RESULT scene={} particles={} threads={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} zmean={} \
+            "RESULT scene={} particles={} threads={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} erot={} zmean={} \
              model={} full_over_minimal={} identical={} difference={}",
             self.scene,
             self.particles,
@@ -102,6 +107,7 @@ impl BenchResult {
             self.pairs,
             self.pair_bytes,
             self.kinetic_energy,
+            self.rotational_energy,
             self.mean_z,
             self.model,
             self.full_over_minimal,
@@ -127,6 +133,7 @@ impl BenchResult {
                 "pairs" => r.pairs = v.parse().ok()?,
                 "pair_bytes" => r.pair_bytes = v.parse().ok()?,
                 "ke" => r.kinetic_energy = v.parse().ok()?,
+                "erot" => r.rotational_energy = v.parse().ok()?,
                 "zmean" => r.mean_z = v.parse().ok()?,
                 "model" => r.model = v.to_string(),
                 "full_over_minimal" => r.full_over_minimal = v.parse().ok()?,
@@ -203,23 +210,33 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path
             None
         };
         let e = s.energies();
-        let n = s.particles.len().max(1) as f64;
-        let records = s.contact_records();
-        let pairs = records.iter().filter(|r| matches!(r.partner, crate::observables::Partner::Particle(_))).count();
-        let zmean = s.particles.pos.iter().map(|x| x.z).sum::<f64>() / n;
+        // particle-steps and contacts count the particles that move: fixed ones cost little
+        // (chute-N's base)
+        let p = &s.particles;
+        let moving = |id: u32| !p.is_fixed(p.index_of[id as usize] as usize);
+        let movers = (0..p.len()).filter(|&i| !p.is_fixed(i)).count();
+        let ends: usize = s
+            .contact_records()
+            .iter()
+            .filter_map(|r| match r.partner {
+                crate::observables::Partner::Particle(q) => Some(moving(r.p) as usize + moving(q) as usize),
+                crate::observables::Partner::Wall(_) => None,
+            })
+            .sum();
+        let zmean = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.pos[i].z).sum::<f64>() / movers.max(1) as f64;
         Ok(BenchResult {
             scene: scene.to_string(),
-            // particle-steps count the particles that move: fixed ones cost little (chute-N's base)
-            particles: s.particles.inv_mass.iter().filter(|&&im| im != 0.0).count(),
+            particles: movers,
             threads: rayon::current_num_threads(),
             steps: summary.steps,
             seconds: summary.wall_seconds,
-            contacts_per_particle: 2.0 * pairs as f64 / n,
+            contacts_per_particle: ends as f64 / movers.max(1) as f64,
             peak_bytes: peak,
             baseline_bytes: baseline,
             pairs: s.contacts.neighbors.pairs.len(),
             pair_bytes: s.contacts.pair_bytes() as u64,
             kinetic_energy: e.kinetic,
+            rotational_energy: e.rotational,
             mean_z: zmean,
             model: s.contacts.model.to_string(),
             full_over_minimal: model.as_ref().map_or(0.0, |m| m.speedup()),
@@ -292,10 +309,11 @@ fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<Be
     cmd.arg("--cache").arg(cache_dir(args));
     let out = cmd.output().map_err(|e| format!("cannot start the benchmark of {scene}: {e}"))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
-    stdout.lines().find_map(BenchResult::parse).ok_or_else(|| {
-        let err = String::from_utf8_lossy(&out.stderr);
-        format!("{scene}: {}", err.trim())
-    })
+    let err = String::from_utf8_lossy(&out.stderr);
+    let result = stdout.lines().find_map(BenchResult::parse).ok_or_else(|| format!("{scene}: {}", err.trim()))?;
+    // what the child said besides (where its developed state came from or went)
+    eprint!("{err}");
+    Ok(result)
 }
 
 /// The table of results.
@@ -407,11 +425,12 @@ fn bench(args: &BenchArgs) -> i32 {
                 match run_child(scene, threads, args) {
                     Ok(r) => {
                         eprintln!(
-                            "  {} threads: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.4e} J, mean z {:.4e} m",
+                            "  {} threads: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.6e} J (rotational {:.6e} J), mean z {:.6e} m",
                             r.threads,
                             r.seconds,
                             r.particle_steps_per_second() / 1e6,
                             r.kinetic_energy,
+                            r.rotational_energy,
                             r.mean_z
                         );
                         runs[k].push(r);
@@ -514,6 +533,7 @@ mod tests {
             pairs: 1500,
             pair_bytes: 61_500,
             kinetic_energy: 2.9e-4,
+            rotational_energy: 1.5e-6,
             mean_z: 6.77e-3,
             model: "frictionless+periodic".into(),
             full_over_minimal: 1.9,
