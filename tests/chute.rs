@@ -16,15 +16,6 @@ fn chute(n: usize) -> Simulation {
     host.simulation().borrow().clone()
 }
 
-/// Positions, velocities and angular velocities by particle id, as bits.
-fn state_bits(s: &Simulation) -> Vec<[u64; 3]> {
-    let p = &s.particles;
-    p.in_id_order()
-        .flat_map(|i| [p.pos[i], p.vel[i], p.angular_velocity_of(i)])
-        .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
-        .collect()
-}
-
 /// The open contacts' tangential springs, (ids, spring bits), the lower id first.
 fn springs(s: &Simulation) -> Vec<(u32, u32, [u64; 3])> {
     let mut out: Vec<_> = s
@@ -101,7 +92,7 @@ fn chute_is_bit_identical_at_one_and_two_threads() {
     let loaded = springs(&a).iter().filter(|s| s.2 != [0; 3]).count();
     assert!(c > 1.0 && loaded > 1000, "contacts per particle {c}, {loaded} loaded springs");
     assert!(a.energies().rotational > 0.0);
-    assert!(state_bits(&a) == state_bits(&b), "positions, velocities or angular velocities differ");
+    assert!(common::state_by_id(&a) == common::state_by_id(&b), "positions, velocities or angular velocities differ");
     assert!(springs(&a) == springs(&b), "the tangential springs differ");
     assert_eq!(a.energies().kinetic.to_bits(), b.energies().kinetic.to_bits());
 }

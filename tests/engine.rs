@@ -1,6 +1,9 @@
 //! Engine properties that no single tutorial shows: contacts across periodic boundaries,
 //! history kept through a crossing, and bit-identical results whatever the thread count.
 
+mod common;
+
+use common::state_by_id;
 use dem::prelude::*;
 
 fn species(kind: SpeciesKind, mu: f64) -> Species {
@@ -445,14 +448,6 @@ fn settle_lattice(n: usize, species: Species, seed: u64, v: f64) -> Simulation {
     sim.add_boundary(PeriodicBoundary::new(Vec3::y(), 0.0, l).unwrap()).unwrap();
     sim.time_step = 4.656e-6;
     sim
-}
-
-fn state_by_id(s: &Simulation) -> Vec<[u64; 3]> {
-    let p = &s.particles;
-    p.in_id_order()
-        .flat_map(|i| [p.pos[i], p.vel[i], p.angular_velocity_of(i)])
-        .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
-        .collect()
 }
 
 #[test]

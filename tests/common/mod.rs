@@ -59,3 +59,12 @@ pub fn bounce(sim: &mut Simulation) -> (usize, f64, f64) {
         assert!(sim.time < sim.time_max, "no bounce");
     }
 }
+
+/// Positions, velocities and angular velocities in id order, as bits.
+pub fn state_by_id(s: &Simulation) -> Vec<[u64; 3]> {
+    let p = &s.particles;
+    p.in_id_order()
+        .flat_map(|i| [p.pos[i], p.vel[i], p.angular_velocity_of(i)])
+        .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
+        .collect()
+}
