@@ -295,9 +295,11 @@ pub fn run(
                 hooks.before_step(sim)?;
             }
             {
-                // the contacts are recorded when an output or the energy check reads them after
-                // this step, or a before_step callback might after the next drift; otherwise
-                // only if the after_step callback asks (or changes the state)
+                // who reads this evaluation's contact records: an output or the energy check
+                // after this step, or a before_step callback after the next drift; maybe the
+                // after_step callback, a restart file after a stop, or whoever looks at the
+                // state the run leaves (frictionless records are then made only if asked,
+                // frictional ones now: that evaluation cannot be repeated); else nobody
                 let mut s = sim.borrow_mut();
                 let next = s.steps + 1;
                 stopping = ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed));
