@@ -217,8 +217,9 @@ struct PairCtx<'a> {
 impl PairCtx<'_> {
     /// Contact forces of a run of pairs, added in pair order to the particles that `force` and
     /// `torque` hold from particle `first` on: F on P, −F on I where I is among them. A pair's
-    /// force and touching flag go into `out` with `RECORD`, or where I is not among them (a
-    /// cross pair, possible with `CROSS`). The pairs are sorted by P, so P's sum is carried in
+    /// force and touching flag (and torques, with friction) go into `out` with `RECORD`, or
+    /// where I is not among them (a cross pair, possible with `CROSS`); with friction the
+    /// touching flags always, and the springs in place. The pairs are sorted by P, so P's sum is carried in
     /// registers from its first pair to its last (the same additions in the same order as
     /// through memory, without a store and a reload per pair). With `AHEAD` the position and
     /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
