@@ -47,6 +47,8 @@ pub trait Springs: Copy + Default + PartialEq + Send + Sync {
     fn sliding(&mut self) -> &mut Vec3;
     /// The rolling and torsion springs; only called where [`Springs::ROLLING`].
     fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3);
+    /// Every spring is +0 to the bit (the default; a −0 is not).
+    fn is_unset(&self) -> bool;
 }
 
 impl Springs for Vec3 {
@@ -63,6 +65,10 @@ impl Springs for Vec3 {
     }
     fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3) {
         unreachable!("a sliding spring alone has no rolling or torsion springs")
+    }
+    #[inline(always)]
+    fn is_unset(&self) -> bool {
+        (self.x.to_bits() | self.y.to_bits() | self.z.to_bits()) == 0
     }
 }
 
@@ -81,6 +87,9 @@ impl Springs for History {
     #[inline(always)]
     fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3) {
         (&mut self.rolling, &mut self.torsion)
+    }
+    fn is_unset(&self) -> bool {
+        self.is_default_bits()
     }
 }
 

@@ -33,6 +33,11 @@ impl History {
     pub fn is_zero(&self) -> bool {
         *self == History::ZERO
     }
+
+    /// Every spring +0 to the bit ([`History::ZERO`], not a −0 left by a negation).
+    pub fn is_default_bits(&self) -> bool {
+        [self.sliding, self.rolling, self.torsion].iter().all(|v| v.iter().all(|x| x.to_bits() == 0))
+    }
 }
 
 impl Default for History {

@@ -275,7 +275,7 @@ impl PairCtx<'_> {
                     touch[k] = false;
                 }
                 // an open contact loses its springs; most candidates never had any: no store
-                if FRICTION && *hist != H::default() {
+                if FRICTION && !hist.is_unset() {
                     *hist = H::default();
                 }
                 continue;
