@@ -67,21 +67,7 @@ fn chute_is_bit_identical_at_one_and_two_threads() {
     // 2500 flowing particles: three force blocks, so pairs cross blocks; every pass parallel.
     // From a developed flow (springs loaded, particles spinning), 1500 steps on each count.
     let start = developed(2500, 16000);
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut sim = start.clone();
-            sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
-            let sim = std::cell::RefCell::new(sim);
-            let mut ctl = dem::run::RunControl { max_steps: Some(1500), final_write: false, ..Default::default() };
-            let mut writer = dem::io::OutputWriter::disabled();
-            let summary = dem::run::run(&sim, &mut writer, &mut dem::run::NoHooks, &mut ctl).unwrap();
-            assert_eq!(summary.steps, 1500);
-            let mut sim = sim.into_inner();
-            sim.sync_velocities();
-            sim
-        })
-    };
+    let run = |threads: usize| common::run_on_threads(start.clone(), threads, 1500);
     let (a, b) = (run(1), run(2));
     assert_eq!(a.contacts.model.to_string(), "friction+rotation+periodic");
     assert!(a.contacts.neighbors.block < 2500, "one force block only");

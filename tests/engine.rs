@@ -224,19 +224,7 @@ fn results_are_bit_identical_at_one_and_two_threads() {
 fn the_run_loop_gives_the_same_bits_on_one_and_two_threads() {
     // the run loop keeps the second thread awake in scenes of parallel size (here all): the
     // run must end, with the numbers of one thread
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut sim = settle_scene(true);
-            sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
-            let sim = std::cell::RefCell::new(sim);
-            let mut ctl = dem::run::RunControl { max_steps: Some(1500), final_write: false, ..Default::default() };
-            let mut writer = dem::io::OutputWriter::disabled();
-            let summary = dem::run::run(&sim, &mut writer, &mut dem::run::NoHooks, &mut ctl).unwrap();
-            assert_eq!(summary.steps, 1500);
-            sim.into_inner()
-        })
-    };
+    let run = |threads: usize| common::run_on_threads(settle_scene(true), threads, 1500);
     let (a, b) = (run(1), run(2));
     assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
     assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos));

@@ -68,3 +68,19 @@ pub fn state_by_id(s: &Simulation) -> Vec<[u64; 3]> {
         .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
         .collect()
 }
+
+/// `sim` run `steps` steps through the time loop on a pool of `threads` threads, with every pass
+/// parallel however small the scene (no outputs, no callbacks).
+pub fn run_on_threads(sim: Simulation, threads: usize, steps: u64) -> Simulation {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut sim = sim;
+        sim.parallel = dem::simulation::Parallelism { min_pairs: 0, min_particles: 0, ..Default::default() };
+        let sim = std::cell::RefCell::new(sim);
+        let mut ctl = dem::run::RunControl { max_steps: Some(steps), final_write: false, ..Default::default() };
+        let mut writer = dem::io::OutputWriter::disabled();
+        let summary = dem::run::run(&sim, &mut writer, &mut dem::run::NoHooks, &mut ctl).unwrap();
+        assert_eq!(summary.steps, steps);
+        sim.into_inner()
+    })
+}
