@@ -5,7 +5,8 @@
 //! Layers, bottom to top: [`math`] and the physics ([`species`], [`contact`], [`walls`],
 //! [`boundary`]); the stepping pipeline ([`simulation`], [`timestep`], [`pipeline`], [`neighbor`]),
 //! with the [`advisor`] above it (it reports on a simulation; nothing below depends on it); file
-//! formats ([`io`]); then the Rhai bindings ([`script`]) and the command line. The engine never depends
+//! formats ([`io`]); a scene decomposed over MPI ranks ([`domain`], and `mpi` with that
+//! feature); then the Rhai bindings ([`script`]) and the command line. The engine never depends
 //! on Rhai, so it can be embedded from Rust:
 //!
 //! ```
@@ -27,11 +28,14 @@ pub mod advisor;
 pub mod boundary;
 pub mod cli;
 pub mod contact;
+pub mod domain;
 pub mod error;
 pub mod files;
 pub mod integrator;
 pub mod io;
 pub mod math;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod neighbor;
 pub mod observables;
 pub mod parallel;

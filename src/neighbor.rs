@@ -37,6 +37,12 @@ const SEARCH_TASKS_PER_THREAD: usize = 4;
 /// of 16 threads.
 pub const FORCE_BLOCK: usize = 65536;
 
+/// Blocks of `block` particles over `n` (at least one block): their first particles, then `n`.
+pub fn uniform_blocks(n: usize, block: usize) -> Vec<u32> {
+    let blocks = n.div_ceil(block).max(1);
+    (0..blocks).map(|t| (t * block) as u32).chain([n as u32]).collect()
+}
+
 /// Make `v`'s capacity fit a length `len` to come: at least `len`, grown to `len` + 1/8
 /// rather than doubled, and given back (the contents past that cut) when more than a quarter
 /// beyond it. The pair buffers grow a little at each build while a scene settles; doubling left
@@ -76,8 +82,16 @@ pub struct NeighborList {
     /// until a boundary moves P or I ([`NeighborList::wrapped`]): particles move less than
     /// skin/2 between builds.
     pub image: Vec<bool>,
-    /// Particles per force block of the index below.
-    pub block: usize,
+    /// First particle of each force block, and the number of particles last: blocks of
+    /// [`force_block`] particles, or those of [`NeighborList::fixed_blocks`].
+    pub block_start: Vec<u32>,
+    /// Force blocks set from outside (first particle of each, the number of particles last): a
+    /// rank of a decomposed scene holds a subset of the particles and cuts it where the whole
+    /// scene's blocks are cut, so that its sums run in the whole scene's order.
+    pub fixed_blocks: Option<Vec<u32>>,
+    /// Every particle gets the allowance skin/2 (a decomposed scene: a rank's copy of another
+    /// rank's particle must have the allowance its owner checks).
+    pub uniform_allowances: bool,
     /// `pairs[block_pairs[t]..block_pairs[t + 1]]`: the pairs whose P lies in force block t.
     pub block_pairs: Vec<u32>,
     /// `cross[cross_start[t]..cross_start[t + 1]]`: the pairs whose I lies in block t and P in an
@@ -355,10 +369,8 @@ pub fn displacement2(x: &Vec3, x0: &[f32; 3], wrapped: bool, mi: &MinImage) -> f
 /// bounding box, z slowest, x fastest) and by id within a cell: neighbours in space become
 /// neighbours in memory. A function of the positions, radii and ids only.
 pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, parallel: bool) -> Vec<u32> {
-    let grid = Grid::new(bounds(p), p.len(), boundaries, cell);
-    // one u64 per particle, (cell, id): the grid has at most 4 n + 64 < 2³² cells for any n a
-    // u32 id can count, and ids are unique, so no two keys tie (and any sort gives one order)
-    let key = |i: usize| ((grid.cell(&p.pos[i]) as u64) << 32) | p.id[i] as u64;
+    let order_key = cell_key(bounds(p), p.len(), boundaries, cell);
+    let key = |i: usize| order_key(&p.pos[i], p.id[i]);
     let slot = |k: u64| p.index_of[(k & 0xffff_ffff) as usize];
     if parallel {
         let mut keys: Vec<u64> = (0..p.len()).into_par_iter().map(key).collect();
@@ -369,6 +381,19 @@ pub fn cell_order(p: &Particles, boundaries: &[PeriodicBoundary], cell: f64, par
         keys.sort_unstable();
         keys.into_iter().map(slot).collect()
     }
+}
+
+/// The sort key of [`cell_order`] in a scene of `n` particles in the box `bounds` (cells of at
+/// least `cell`): (cell, id) in one u64. The grid has at most 4 n + 64 < 2³² cells for any n a
+/// u32 id can count, and ids are unique, so no two keys tie (and any sort gives one order).
+pub fn cell_key(
+    bounds: ([f64; 3], [f64; 3]),
+    n: usize,
+    boundaries: &[PeriodicBoundary],
+    cell: f64,
+) -> impl Fn(&Vec3, u32) -> u64 + Sync {
+    let grid = Grid::new(bounds, n, boundaries, cell);
+    move |x, id| ((grid.cell(x) as u64) << 32) | id as u64
 }
 
 /// The largest f(i) over 0..n, or NaN if any is (the same in any order), on rayon's threads
@@ -424,7 +449,8 @@ impl Scan {
 }
 
 /// The particles' bounding box (lo, hi).
-fn bounds(p: &Particles) -> ([f64; 3], [f64; 3]) {
+/// The box of the particles' positions (NaN left out).
+pub fn bounds(p: &Particles) -> ([f64; 3], [f64; 3]) {
     let mut scan = Scan::EMPTY;
     p.pos.iter().for_each(|x| scan.widen(x));
     (scan.lo, scan.hi)
@@ -569,18 +595,27 @@ impl Grid {
 
 impl NeighborList {
     pub fn new(skin: f64) -> Self {
-        NeighborList { skin, block: FORCE_BLOCK, ..Default::default() }
+        NeighborList { skin, ..Default::default() }
     }
 
     /// Index the pairs by force blocks unless the index is current for `n` particles.
     pub fn ensure_blocks(&mut self, n: usize) {
-        let block = force_block(n);
-        let blocks = n.div_ceil(block).max(1);
-        let current = self.block == block
+        let starts = self.block_starts(n);
+        let blocks = starts.len() - 1;
+        let current = self.block_start == starts
             && self.block_pairs.len() == blocks + 1
             && self.block_pairs[blocks] as usize == self.pairs.len();
         if !current {
-            self.index_blocks(n, block);
+            self.index_blocks(starts);
+        }
+    }
+
+    /// The force blocks of `n` particles: [`NeighborList::fixed_blocks`] where they cover
+    /// them, else blocks of [`force_block`]`(n)`.
+    fn block_starts(&self, n: usize) -> Vec<u32> {
+        match &self.fixed_blocks {
+            Some(f) if f.last().is_some_and(|&e| e as usize == n) => f.clone(),
+            _ => uniform_blocks(n, force_block(n)),
         }
     }
 
@@ -704,8 +739,15 @@ impl NeighborList {
             &Scan::merge,
         );
         self.rounding = scan.amax * f32::EPSILON as f64;
-        let (allow_min, q_max) =
-            allowances(&mut self.allow, &mut self.speed_sample, p, 0.5 * self.skin, &scan, parallel);
+        let (allow_min, q_max) = allowances(
+            &mut self.allow,
+            &mut self.speed_sample,
+            p,
+            0.5 * self.skin,
+            &scan,
+            parallel,
+            self.uniform_allowances,
+        );
         self.allow_min = allow_min;
         self.uniform = self.allow_min == 0.5 * self.skin;
         if n < 2 {
@@ -772,7 +814,7 @@ impl NeighborList {
         let by_p = || found.iter().flat_map(|b| &b.pairs).map(|pr| (pr[0] as usize, *pr));
         let by_partner: fn(&mut [[u32; 2]]) = |run| run.sort_unstable_by_key(|pr| pr[1]);
         counting_sort(&mut self.cell_start, n, &by_p, &mut self.pairs, parts, Some(by_partner));
-        self.index_blocks(n, force_block(n));
+        self.index_blocks(self.block_starts(n));
         self.mark_images(p, mi);
     }
 
@@ -817,15 +859,17 @@ impl NeighborList {
         }
     }
 
-    /// Index the sorted pairs by force blocks of `block` particles: each block's own pairs
-    /// (by P) and its cross pairs (by I, P in an earlier block), a counting sort in pair order.
-    pub(crate) fn index_blocks(&mut self, n: usize, block: usize) {
-        let blocks = n.div_ceil(block).max(1);
-        self.block = block;
+    /// Index the sorted pairs by the force blocks that start at `starts` (the number of
+    /// particles last): each block's own pairs (by P) and its cross pairs (by I, P in an
+    /// earlier block), a counting sort in pair order.
+    pub(crate) fn index_blocks(&mut self, starts: Vec<u32>) {
+        let blocks = starts.len() - 1;
+        self.block_start = starts;
+        let starts = &self.block_start;
         // the pairs are sorted by P: each block's own pairs are a run, found by bisection
         let pairs = &self.pairs;
         self.block_pairs.clear();
-        self.block_pairs.extend((0..=blocks).map(|t| pairs.partition_point(|pr| (pr[0] as usize) < t * block) as u32));
+        self.block_pairs.extend(starts.iter().map(|&s| pairs.partition_point(|pr| pr[0] < s) as u32));
         self.cross.clear();
         if blocks == 1 {
             // one block: every pair is its own
@@ -837,12 +881,12 @@ impl NeighborList {
         // division per pair, then sorted by I's block
         let mut found = std::mem::take(&mut self.cross_found);
         renew(&mut found);
+        // the block of particle I: the last that starts at or before it
+        let block_of = |i: u32| (starts.partition_point(|&s| s <= i) - 1) as u32;
         for t in 0..blocks {
-            let end = (t + 1) * block;
+            let end = starts[t + 1];
             let own = self.block_pairs[t] as usize..self.block_pairs[t + 1] as usize;
-            found.extend(
-                own.filter(|&k| pairs[k][1] as usize >= end).map(|k| ((pairs[k][1] as usize / block) as u32, k as u32)),
-            );
+            found.extend(own.filter(|&k| pairs[k][1] >= end).map(|k| (block_of(pairs[k][1]), k as u32)));
         }
         snug(&mut self.cross, found.len());
         self.cross.resize(found.len(), 0);
@@ -876,7 +920,9 @@ const MEDIAN_SAMPLES: usize = 1024;
 /// expected to use up its allowance in about the same time and a slow particle gets a narrow
 /// shell of candidates (T11: 2400–2670 candidates a step while it drains, 1400–1700 with them,
 /// and 2–6 % off its time); otherwise, and at rest, h_max for every particle. A particle of
-/// non-finite speed gets the floor (its position fails the next check anyway).
+/// non-finite speed gets the floor (its position fails the next check anyway). With `uniform`,
+/// h_max for every particle always.
+#[allow(clippy::too_many_arguments)]
 fn allowances(
     allow: &mut Vec<f64>,
     sample: &mut Vec<f64>,
@@ -884,12 +930,15 @@ fn allowances(
     h_max: f64,
     scan: &Scan,
     parallel: bool,
+    uniform: bool,
 ) -> (f64, f64) {
     allow.clear();
     let v2max = scan.v2max;
     let stride = p.len().div_ceil(MEDIAN_SAMPLES).max(1);
     sample.clear();
-    sample.extend(p.vel.iter().step_by(stride).map(|v| v.norm_squared()));
+    if !uniform {
+        sample.extend(p.vel.iter().step_by(stride).map(|v| v.norm_squared()));
+    }
     let skewed = !sample.is_empty() && v2max.is_finite() && {
         let mid = sample.len() / 2;
         let (_, median2, _) = sample.select_nth_unstable_by(mid, f64::total_cmp);
@@ -1264,7 +1313,7 @@ mod tests {
             }
             // blocks of 50 particles: each block's pairs are those with P in it, its cross
             // pairs exactly those with I in it and P before it, in pair order
-            nl.index_blocks(p.len(), 50);
+            nl.index_blocks(uniform_blocks(p.len(), 50));
             let blocks = p.len().div_ceil(50);
             assert_eq!(nl.block_pairs.len(), blocks + 1);
             for t in 0..blocks {

@@ -143,16 +143,32 @@ impl Simulation {
     }
 
     /// [`Simulation::energies`] summed in memory order: no sorting of the contacts, the same
-    /// bits for a state in the same memory order (what the blow-up check compares).
+    /// bits for a state in the same memory order (what the blow-up check compares). On a rank
+    /// of a decomposed scene: each rank's own particles and contacts, summed over the ranks
+    /// (collective; no centre of mass).
     pub fn energies_unordered(&self) -> Energies {
-        self.energies_in(false)
+        let e = self.energies_in(false);
+        if !self.is_decomposed() {
+            return e;
+        }
+        Energies {
+            gravitational: self.sum_over_ranks(e.gravitational),
+            kinetic: self.sum_over_ranks(e.kinetic),
+            rotational: self.sum_over_ranks(e.rotational),
+            elastic: self.sum_over_ranks(e.elastic),
+            center_of_mass: Vec3::repeat(f64::NAN),
+            contacts: self.sum_over_ranks(e.contacts as f64) as usize,
+        }
     }
 
     fn energies_in(&self, by_id: bool) -> Energies {
         let p = &self.particles;
         let rotation = self.contacts.model.rotation;
-        let (mx, m_total, kin, rot) =
-            if by_id { body_sums(p, rotation, p.in_id_order()) } else { body_sums(p, rotation, 0..p.len()) };
+        let (mx, m_total, kin, rot) = if by_id {
+            body_sums(p, rotation, p.in_id_order())
+        } else {
+            body_sums(p, rotation, (0..p.len()).filter(|&i| !self.is_ghost(i)))
+        };
         // the energy stored in a contact of species sp and other
         let stored = |sp: usize, other: usize, overlap: f64, history: &History| {
             let law = self.species.contact(sp, other);
@@ -178,7 +194,8 @@ impl Simulation {
             let mut n = 0;
             for (k, pr) in c.neighbors.pairs.iter().enumerate() {
                 let (a, b) = (pr[0] as usize, pr[1] as usize);
-                if !c.pair_touch.get(k).copied().unwrap_or(false) || a >= p.len() || b >= p.len() {
+                // a pair between ranks is the rank's of P
+                if !c.pair_touch.get(k).copied().unwrap_or(false) || a >= p.len() || b >= p.len() || self.is_ghost(a) {
                     continue;
                 }
                 let mut d = p.pos[a] - p.pos[b];
@@ -188,7 +205,11 @@ impl Simulation {
                 elastic += stored(p.species[a] as usize, p.species[b] as usize, overlap, &history);
                 n += 1;
             }
-            for wc in c.wall_contacts.iter().filter(|wc| (wc.particle as usize) < p.len()) {
+            for wc in c
+                .wall_contacts
+                .iter()
+                .filter(|wc| (wc.particle as usize) < p.len() && !self.is_ghost(wc.particle as usize))
+            {
                 let (sp, other) = (p.species[wc.particle as usize] as usize, self.walls[wc.wall as usize].species);
                 elastic += stored(sp, other, wc.overlap, &wc.history);
                 n += 1;

@@ -209,9 +209,10 @@ impl Particles {
         }
     }
 
-    /// Storage indices in id order (the order of every output).
+    /// Storage indices in id order (the order of every output; a rank of a decomposed scene
+    /// holds some ids only).
     pub fn in_id_order(&self) -> impl Iterator<Item = usize> + '_ {
-        self.index_of.iter().map(|&i| i as usize)
+        self.index_of.iter().filter(|&&i| i != u32::MAX).map(|&i| i as usize)
     }
 
     /// Largest and smallest radius (0, 0 when empty).

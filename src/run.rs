@@ -108,7 +108,7 @@ impl BlowUpCheck {
 
     pub fn new(sim: &Simulation) -> Self {
         let advice = advisor::advise(sim);
-        let (_, r_max) = sim.particles.radius_range();
+        let (_, r_max) = sim.radius_range();
         let diag = (sim.domain_max - sim.domain_min).norm();
         let mut base_speed = (2.0 * sim.gravity.norm() * (diag + 4.0 * r_max)).sqrt();
         for w in &sim.walls {
@@ -136,20 +136,23 @@ impl BlowUpCheck {
         self.epoch = sim.external_changes;
         self.ref_step = sim.steps;
         let p = &sim.particles;
-        let v0 = p.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        // the particles of this rank (all of a serial run's)
+        let own = || (0..p.len()).filter(|&i| !sim.is_ghost(i));
+        let v0 = sim.max_over_ranks(own().map(|i| p.vel[i].norm()).fold(0.0, f64::max));
         let v = 100.0 * self.base_speed.max(v0);
         self.speed_limit2 = if v > 0.0 { v * v } else { f64::INFINITY };
         let g = sim.gravity;
-        let fixed_moving = (0..p.len())
-            .any(|i| p.is_fixed(i) && (p.vel[i] != Vec3::zeros() || p.angular_velocity_of(i) != Vec3::zeros()));
+        let fixed_moving = sim.any_rank(
+            own().any(|i| p.is_fixed(i) && (p.vel[i] != Vec3::zeros() || p.angular_velocity_of(i) != Vec3::zeros())),
+        );
         self.closed = !fixed_moving
             && sim.background_drag >= 0.0
             && !sim.walls.iter().any(|w| w.is_moving())
             && !sim.boundaries.iter().any(|b| g[b.axis] != 0.0);
         if self.closed {
             let en = sim.energies_unordered();
-            let m_total: f64 = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.mass[i]).sum();
-            let (_, r_max) = p.radius_range();
+            let m_total = sim.sum_over_ranks(own().filter(|&i| !p.is_fixed(i)).map(|i| p.mass[i]).sum());
+            let (_, r_max) = sim.radius_range();
             let s = en.kinetic + en.rotational + en.elastic + m_total * g.norm() * 2.0 * r_max;
             self.e_ref = en.total();
             self.allowed = s * self.factor + 1e-9 * en.gravitational.abs() + f64::MIN_POSITIVE;
@@ -288,7 +291,7 @@ pub fn run(
                     awake = KeepAwake::start();
                     keep_awake = awake.is_some();
                 }
-                summary.particle_steps += s.particles.len() as f64;
+                summary.particle_steps += s.whole_len() as f64;
                 s.integrate_before_forces_with(fuse);
             }
             if before {
@@ -302,7 +305,8 @@ pub fn run(
                 // frictional ones now: that evaluation cannot be repeated); else nobody
                 let mut s = sim.borrow_mut();
                 let next = s.steps + 1;
-                stopping = ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed));
+                // the ranks of a decomposed run stop at the same step, whichever saw the signal
+                stopping = s.any_rank(ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)));
                 let last = s.time + s.time_step >= t_end || ctl.max_steps.is_some_and(|m| summary.steps + 1 >= m);
                 let records = if before || writer.is_due(&s, next) || watch.as_ref().is_some_and(|w| w.energy_due(next))
                 {

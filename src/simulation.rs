@@ -303,6 +303,10 @@ pub struct Simulation {
     /// A density or the particle dimension changed since the masses were computed
     /// ([`Simulation::defer_mass_update`]).
     masses_stale: bool,
+    /// The ranks of a decomposed scene ([`crate::domain`]); none in a serial run.
+    pub domain: crate::domain::DomainSlot,
+    /// The whole scene's smallest and largest radius, where this is one rank's part of it.
+    pub(crate) radius_whole: Option<(f64, f64)>,
 }
 
 impl Default for Simulation {
@@ -345,7 +349,15 @@ impl Simulation {
             forces_valid: false,
             external_changes: 0,
             masses_stale: false,
+            domain: Default::default(),
+            radius_whole: None,
         }
+    }
+
+    /// Smallest and largest radius of the scene (of the whole scene on a rank of a decomposed
+    /// one; 0, 0 when empty).
+    pub fn radius_range(&self) -> (f64, f64) {
+        self.radius_whole.unwrap_or_else(|| self.particles.radius_range())
     }
 
     /// Mark the state as changed from outside the time loop (forces are recomputed and the

@@ -59,13 +59,44 @@ fn stop_flag() -> Arc<AtomicBool> {
 }
 
 pub fn main(args: RunArgs) -> i32 {
+    #[cfg(feature = "mpi")]
+    let universe = crate::mpi::start();
     match in_pool(args.threads, || execute(&args)).and_then(|r| r) {
         Ok(()) => 0,
         Err(e) => {
+            #[cfg(feature = "mpi")]
+            if let Some(u) = &universe {
+                use mpi::topology::Communicator;
+                let w = u.world();
+                eprintln!("rank {} of {}: {e}", w.rank(), w.size());
+                // the other ranks may wait for this one: stop them all, unless every rank
+                // stopped together (an interrupt, which each reports)
+                if e.code() != 130 {
+                    crate::mpi::Decomposition::abort(e.code());
+                }
+                return e.code();
+            }
             eprintln!("{e}");
             e.code()
         }
     }
+}
+
+/// Whether this process is one of several MPI ranks (then rank 0 alone reports and writes).
+fn decomposed() -> bool {
+    #[cfg(feature = "mpi")]
+    return crate::mpi::Decomposition::launched();
+    #[cfg(not(feature = "mpi"))]
+    false
+}
+
+/// Whether this process reports: a serial run, or rank 0 of a decomposed one.
+fn reports() -> bool {
+    #[cfg(feature = "mpi")]
+    if decomposed() {
+        return crate::mpi::Decomposition::writes();
+    }
+    true
 }
 
 /// An error with the exit code it maps to (2: script or usage, 1: run).
@@ -173,14 +204,14 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
     let mut host = load(&args.script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
     let out = host.out_dir();
     let mut writer = OutputWriter::new(&out).appending(args.restart.is_some());
-    if args.restart.is_some() {
+    if args.restart.is_some() && reports() {
         // continue the files of the run, cut back to where the restart file was written
         writer.resume(&mut host.simulation().borrow_mut()).map_err(Failure::run)?;
         for note in writer.take_notes() {
             eprintln!("note: {note}");
         }
     }
-    let show = !args.quiet;
+    let show = !args.quiet && reports();
     {
         let mut s = host.simulation().borrow_mut();
         if args.allow_unstable {
@@ -213,11 +244,16 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
             }
         }
         if let Some(w) = advice.warning()
+            && reports()
             && (s.allow_unstable || advice.verdict() != crate::advisor::Verdict::Unstable)
         {
             eprintln!("{w}");
         }
         crate::advisor::check_time_step(&s).map_err(Failure::run)?;
+    }
+    if decomposed() {
+        #[cfg(feature = "mpi")]
+        crate::mpi::Decomposition::attach(&mut host.simulation().borrow_mut()).map_err(Failure::run)?;
     }
     let (t0, t_end, dt) = {
         let s = host.simulation().borrow();

@@ -318,7 +318,10 @@ pub fn to_string(sim: &Simulation) -> String {
 fn write_dem_tail(sim: &Simulation, records: &[crate::observables::ContactRecord], o: &mut Out) {
     o.word("dem version 1 integrator").word(sim.integrator.as_str());
     o.key_int("forcesValid", sim.forces_valid() as u64);
-    o.key_num("verletSkin", sim.contacts.neighbors.skin);
+    // an automatic skin is work, not state (it adapts to how often the lists were rebuilt,
+    // which depends on the ranks of a decomposed run): the continued run chooses it again
+    let skin = if sim.contacts.skin_auto { 0.0 } else { sim.contacts.neighbors.skin };
+    o.key_num("verletSkin", skin);
     o.key_int("skinAuto", sim.contacts.skin_auto as u64);
     if let Some(n) = sim.output.vtk_last_saved_step {
         o.key_int("vtkLastSavedTimeStep", n);

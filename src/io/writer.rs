@@ -235,10 +235,19 @@ impl OutputWriter {
     pub fn write_restart_now(&mut self, sim: &mut Simulation) -> Result<PathBuf> {
         self.sync(sim)?;
         sim.sync_velocities();
-        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
         let name = sim.output.restart.name.clone().unwrap_or_else(|| format!("{}.restart", sim.name));
         let path = self.dir.join(name);
-        self.files_mut().write_restart(sim, &path)?;
+        let mut gathered = None;
+        if sim.is_decomposed() {
+            sim.with_domain(|d, s| gathered = d.gather(s));
+            if gathered.is_none() {
+                // another rank writes it
+                return Ok(path);
+            }
+        }
+        let whole = gathered.as_ref().unwrap_or(sim);
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        self.files_mut().write_restart(whole, &path)?;
         Ok(path)
     }
 
@@ -249,6 +258,27 @@ impl OutputWriter {
     /// Decide and count what is due, then write it here or hand it to the worker.
     fn write(&mut self, sim: &mut Simulation, force: bool) -> Result<()> {
         sim.sync_velocities();
+        if sim.is_decomposed() {
+            // rank 0 writes the gathered scene; the others keep the same counters
+            let mut whole = None;
+            sim.with_domain(|d, s| whole = d.gather(s));
+            return match whole {
+                Some(mut w) => {
+                    let written = self.write_serial(&mut w, force);
+                    sim.output = w.output;
+                    written
+                }
+                None => {
+                    self.plan(sim, force);
+                    Ok(())
+                }
+            };
+        }
+        self.write_serial(sim, force)
+    }
+
+    /// [`OutputWriter::write`] of a scene held whole.
+    fn write_serial(&mut self, sim: &mut Simulation, force: bool) -> Result<()> {
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
         let save = self.plan(sim, force);
         if sim.particles.len() > self.background_max {

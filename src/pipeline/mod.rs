@@ -66,7 +66,8 @@ impl Simulation {
     /// and the initial force evaluation if the stored forces are not current.
     /// `time_step = "auto"` is resolved here first (t_c,min/50 from the real masses).
     pub fn prepare(&mut self) -> Result<()> {
-        if self.time_step_auto {
+        // a rank's part of a scene has its time step from the whole scene
+        if self.time_step_auto && !self.is_decomposed() {
             self.time_step = self.auto_time_step()?;
         }
         self.validate()?;
@@ -93,7 +94,7 @@ impl Simulation {
     /// Default Verlet skin: 0.2 r_max, then adapted (see [`Simulation::adapt_skin`]).
     fn ensure_skin(&mut self) {
         if self.contacts.neighbors.skin == 0.0 {
-            let (_, r_max) = self.particles.radius_range();
+            let (_, r_max) = self.radius_range();
             self.contacts.neighbors.skin = 0.2 * r_max;
         }
     }
@@ -101,16 +102,16 @@ impl Simulation {
     /// Keep rebuilds 15–100 steps apart by growing or shrinking an automatic skin by 20 %
     /// (within 0.05–1 r_max): a build costs about as much as 20–50 steps' pair checks. The skin
     /// changes only the work, never the results (pairs out of contact add nothing).
-    fn adapt_skin(&mut self) {
+    pub(crate) fn adapt_skin(&mut self) {
         let c = &mut self.contacts;
         // the first build (of a run, or of a loaded state) only starts the count
         let Some(last) = c.last_build_step.replace(self.steps) else { return };
         let interval = self.steps.saturating_sub(last);
-        if !c.skin_auto || interval == 0 {
+        if !self.contacts.skin_auto || interval == 0 {
             return;
         }
-        let (_, r_max) = self.particles.radius_range();
-        let skin = &mut c.neighbors.skin;
+        let (_, r_max) = self.radius_range();
+        let skin = &mut self.contacts.neighbors.skin;
         if interval < 15 {
             *skin = (*skin * 1.2).min(r_max);
         } else if interval > 100 {
@@ -153,7 +154,7 @@ impl Simulation {
         let ns = self.species.len();
         let laws = || (0..ns).flat_map(|a| (0..=a).map(move |b| (a, b))).map(|(a, b)| self.species.contact(a, b));
         let friction = laws().any(|c| c.has_friction());
-        let spinning = self.particles.ang_vel.iter().any(|w| *w != Vec3::zeros());
+        let spinning = self.any_rank(self.particles.ang_vel.iter().any(|w| *w != Vec3::zeros()));
         let rotation = self.species.uses_rotation() && (friction || spinning);
         Model {
             friction,
@@ -193,8 +194,12 @@ impl Simulation {
     pub fn integrate_before_forces_with(&mut self, fuse_forces: bool) {
         self.resolve_pair_table();
         self.phase.speeds = None;
-        if self.particles.len() >= REORDER_MIN_PARTICLES && self.steps > 0 && self.steps.is_multiple_of(REORDER_EVERY) {
-            self.sort_by_cell();
+        if self.steps > 0 && self.steps.is_multiple_of(REORDER_EVERY) {
+            if self.is_decomposed() {
+                self.with_domain(|d, s| d.reorder(s));
+            } else if self.particles.len() >= REORDER_MIN_PARTICLES {
+                self.sort_by_cell();
+            }
         }
         let dt = self.time_step;
         for w in &mut self.walls {
@@ -212,6 +217,9 @@ impl Simulation {
         }
         let kinematics = Kinematics::new(self, true);
         self.particle_pass(Some(kinematics), fuse_forces);
+        if let Some(d) = self.domain.0.as_mut() {
+            d.update_ghosts(&mut self.particles, self.contacts.model.rotation);
+        }
     }
 
     /// Step 6: the velocity update after the force evaluation, then t += dt.
@@ -245,7 +253,7 @@ impl Simulation {
     /// the pair and build loops read memory in order. The order sums run in follows storage, so
     /// this happens only at fixed steps and from the state alone; springs are carried by id.
     pub fn sort_by_cell(&mut self) {
-        let (_, r_max) = self.particles.radius_range();
+        let (_, r_max) = self.radius_range();
         let parallel = self.parallel.over_particles(self.particles.len());
         let order = crate::neighbor::cell_order(&self.particles, &self.boundaries, 2.0 * r_max, parallel);
         if order.iter().enumerate().all(|(k, &o)| k == o as usize) {
@@ -388,7 +396,13 @@ impl Simulation {
             self.contacts.neighbors.needs_rebuild(&self.particles, &mi)
         };
         self.phase.displacement_checked = false;
-        if !buffers_fit || !self.contacts.neighbors.is_valid() || moved {
+        let rebuild = !buffers_fit || !self.contacts.neighbors.is_valid() || moved;
+        if let Some(d) = self.domain.0.as_ref() {
+            // every rank rebuilds when one must: particles move between them then
+            if d.wants_redistribute() || d.any(rebuild) {
+                self.with_domain(|d, s| d.redistribute(s));
+            }
+        } else if rebuild {
             self.rebuild_neighbors(&mi);
         }
         // body forces, unless step 2 computed them; then the walls (after the rebuild, so their
@@ -461,6 +475,11 @@ impl Simulation {
 
     fn rebuild_neighbors(&mut self, mi: &MinImage) {
         self.adapt_skin();
+        self.rebuild_lists(mi);
+    }
+
+    /// [`Simulation::rebuild_neighbors`] with the skin as it is.
+    pub(crate) fn rebuild_lists(&mut self, mi: &MinImage) {
         let c = &mut self.contacts;
         let p = &self.particles;
         // carry the springs of open contacts to the new list: from the old list by storage

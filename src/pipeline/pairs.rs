@@ -64,14 +64,14 @@ impl Simulation {
                 b.pairs, b.image, b.out, b.force, b.torque, b.first,
             ),
         };
-        whole.for_each(0..blocks, nb.block, &nb.block_pairs, parallel, &own);
+        whole.for_each(0..blocks, &nb.block_start, &nb.block_pairs, parallel, &own);
         if nb.cross.is_empty() {
             return;
         }
         let (pf, pt, tq) = (&c.pair_force, &c.pair_touch, &c.pair_torque);
         // the cross pairs that reach blocks `range`, whose particles `force` and `torque` hold
         let cross = |range: std::ops::Range<usize>, force: &mut [Vec3], torque: &mut [Vec3]| {
-            let first = range.start * nb.block;
+            let first = nb.block_start[range.start] as usize;
             let (from, to) = (nb.cross_start[range.start] as usize, nb.cross_start[range.end] as usize);
             for &k in &nb.cross[from..to] {
                 let k = k as usize;
@@ -93,7 +93,7 @@ impl Simulation {
             parallel,
             &|(f, tq), r| {
                 let mid = parallel::middle(r.clone());
-                let at = (edge(mid) - edge(r.start)) * nb.block;
+                let at = (nb.block_start[edge(mid)] - nb.block_start[edge(r.start)]) as usize;
                 let ((fa, fb), (ta, tb)) = (f.split_at_mut(at), cut(tq, at));
                 (mid, (fa, ta), (fb, tb))
             },
@@ -117,20 +117,20 @@ struct Block<'a, H> {
 }
 
 impl<'a, H: Send> Block<'a, H> {
-    /// Run `f` on blocks `range` (of `size` particles, pairs from `starts`), cut in halves of
-    /// about equal numbers of pairs that run side by side (with `parallel`) or one after the
+    /// Run `f` on blocks `range` (particles from `first`, pairs from `starts`), cut in halves
+    /// of about equal numbers of pairs that run side by side (with `parallel`) or one after the
     /// other.
     fn for_each(
         self,
         range: std::ops::Range<usize>,
-        size: usize,
+        first: &[u32],
         starts: &[u32],
         parallel: bool,
         f: &(impl Fn(Block<H>) + Sync),
     ) {
         let split = |b: Block<'a, H>, r: std::ops::Range<usize>| {
             let mid = parallel::halve(starts, r.clone());
-            let particles = (mid * size - b.first).min(b.force.len());
+            let particles = (first[mid] as usize - b.first).min(b.force.len());
             let (left, right) = b.split(particles, (starts[mid] - starts[r.start]) as usize);
             (mid, left, right)
         };

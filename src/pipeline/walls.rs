@@ -73,7 +73,7 @@ impl Simulation {
     /// Forces and torques the particles exert on the walls (about each wall's position), summed
     /// over the contacts in list order, which for each wall is particle order. A wall's running
     /// sum stays in registers while its contacts follow one another.
-    pub(super) fn sum_wall_forces(&mut self) {
+    pub(crate) fn sum_wall_forces(&mut self) {
         for w in &mut self.walls {
             w.force = Vec3::zeros();
             w.torque = Vec3::zeros();

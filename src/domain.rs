@@ -1,0 +1,110 @@
+//! A scene decomposed over several processes (ranks): the hooks through which the stepping
+//! pipeline, the run loop and the output writer work on one rank's part of it. The `mpi`
+//! feature's [`crate::mpi::Decomposition`] implements them; a serial run has no [`Domain`] and
+//! pays one `Option` test at each hook.
+//!
+//! A rank's [`Simulation`] holds the particles it owns and copies of the other ranks' particles
+//! near its part of space (ghosts), all in the order the whole scene stores them, so that every
+//! sum over a particle's contacts runs in the serial order ([`crate::neighbor`]): a rank's
+//! forces on its own particles are the serial run's, bit for bit. Ghosts are stored with inverse
+//! mass 0 (they drift with their velocity, and no force moves them); after every drift their
+//! owners' states replace them ([`Domain::update_ghosts`]).
+
+use crate::particles::Particles;
+use crate::simulation::Simulation;
+
+/// One rank's side of a decomposition. Every method marked collective must be called by every
+/// rank at the same point of the same step.
+pub trait Domain: Send {
+    /// Number of ranks.
+    fn size(&self) -> usize;
+    /// This rank (0 writes the files).
+    fn rank(&self) -> usize;
+    /// Particles in the whole scene.
+    fn whole_len(&self) -> usize;
+    /// Whether the next force evaluation must redistribute whatever the lists say (the scene
+    /// is not cut into bricks yet).
+    fn wants_redistribute(&self) -> bool;
+    /// Whether local slot `i` holds a copy of another rank's particle.
+    fn is_ghost(&self, i: usize) -> bool;
+    /// Whether `b` holds on any rank (collective).
+    fn any(&self, b: bool) -> bool;
+    /// The largest `x` over the ranks (collective; NaN if any is NaN).
+    fn max(&self, x: f64) -> f64;
+    /// Σ `x` over the ranks, in rank order (collective).
+    fn sum(&self, x: f64) -> f64;
+    /// After the drift: the ghosts take their owners' positions and velocities, and angular
+    /// velocities with `rotation` (collective).
+    fn update_ghosts(&mut self, p: &mut Particles, rotation: bool);
+    /// Before the neighbour lists are rebuilt: particles move to the ranks whose part of space
+    /// they are in, with their contact histories, ghosts are chosen again, and the lists are
+    /// rebuilt (collective).
+    fn redistribute(&mut self, sim: &mut Simulation);
+    /// The memory reorder of this step ([`Simulation::sort_by_cell`]): the owned particles
+    /// take their places in the whole scene's new order (collective; they move at the next
+    /// [`Domain::redistribute`], which the reorder asks for).
+    fn reorder(&mut self, sim: &mut Simulation);
+    /// The whole scene, on rank 0 (collective; `None` on the other ranks): every particle in the
+    /// serial storage order, the contacts of the last evaluation, the walls' force sums.
+    fn gather(&mut self, sim: &Simulation) -> Option<Simulation>;
+}
+
+/// The optional domain of a [`Simulation`]. A copy of a simulation (for a background save, a
+/// study) is a serial scene: it has none.
+#[derive(Default)]
+pub struct DomainSlot(pub Option<Box<dyn Domain>>);
+
+impl Clone for DomainSlot {
+    fn clone(&self) -> Self {
+        DomainSlot(None)
+    }
+}
+
+impl std::fmt::Debug for DomainSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.0 {
+            Some(d) => write!(f, "rank {} of {}", d.rank(), d.size()),
+            None => f.write_str("serial"),
+        }
+    }
+}
+
+impl Simulation {
+    /// Whether local slot `i` is a ghost (never in a serial run).
+    pub fn is_ghost(&self, i: usize) -> bool {
+        self.domain.0.as_ref().is_some_and(|d| d.is_ghost(i))
+    }
+
+    /// Whether this simulation is one rank's part of a decomposed scene.
+    pub fn is_decomposed(&self) -> bool {
+        self.domain.0.is_some()
+    }
+
+    /// Particles in the whole scene (this simulation's in a serial run).
+    pub fn whole_len(&self) -> usize {
+        self.domain.0.as_ref().map_or(self.particles.len(), |d| d.whole_len())
+    }
+
+    /// Whether `b` holds on any rank (`b` itself in a serial run; collective).
+    pub fn any_rank(&self, b: bool) -> bool {
+        self.domain.0.as_ref().map_or(b, |d| d.any(b))
+    }
+
+    /// The largest `x` over the ranks (collective).
+    pub fn max_over_ranks(&self, x: f64) -> f64 {
+        self.domain.0.as_ref().map_or(x, |d| d.max(x))
+    }
+
+    /// Σ `x` over the ranks (collective).
+    pub fn sum_over_ranks(&self, x: f64) -> f64 {
+        self.domain.0.as_ref().map_or(x, |d| d.sum(x))
+    }
+
+    /// Run `f` with the domain taken out of the simulation (it works on the simulation).
+    pub(crate) fn with_domain(&mut self, f: impl FnOnce(&mut dyn Domain, &mut Simulation)) {
+        if let Some(mut d) = self.domain.0.take() {
+            f(d.as_mut(), self);
+            self.domain.0 = Some(d);
+        }
+    }
+}

@@ -1,0 +1,908 @@
+//! `mpirun -np K dem run SCRIPT`: the scene decomposed over K MPI ranks (the `mpi` feature,
+//! rsmpi against Open MPI), with the same bits as a serial run.
+//!
+//! **Bricks.** Space is cut into a grid of d₀ × d₁ × d₂ = K bricks (the factorisation with the
+//! least cut area for the scene's box); each axis is cut at quantiles of the particles'
+//! coordinates, so the bricks hold similar numbers of particles, and cut again when the
+//! largest brick holds 10 % more than the mean (an hourglass draining). A rank owns the
+//! particles in its brick and keeps copies (ghosts) of the other ranks' particles within
+//! 2 r_max + skin of it, periodic images included; every particle has the allowance skin/2
+//! ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's displacement
+//! check covers every rank's list. Ghosts take their owners' positions and velocities after
+//! every drift; particles change owner, with the springs of their contacts and their wall
+//! contacts, whenever the lists are rebuilt (every rank rebuilds when one must).
+//!
+//! **The same bits.** Every particle carries its place in the whole scene's storage order (a
+//! key: its serial storage index until the first memory reorder, then its (cell, id) key of
+//! [`crate::neighbor::cell_order`], computed from the whole scene's box). A rank stores its
+//! particles in key order and cuts its force blocks where the whole scene's blocks are cut
+//! (their first keys found by a bisection over the ranks' counts), so each sum over a
+//! particle's contacts is the serial sum, term by term. Outputs are written by rank 0 from the
+//! gathered scene ([`Domain::gather`]), in the serial order, by the serial writers.
+//!
+//! **Before the first rebuild** every rank holds the whole scene (the script ran on every rank
+//! alike, or the restart file was read by every rank) and steps all of it; the first force
+//! evaluation cuts it into bricks without a message.
+//!
+//! **Not decomposed:** `gear5` (its derivative history does not migrate) is refused; script
+//! callbacks run on every rank's part, which holds the walls, boundaries, species and time of
+//! the whole scene but only that rank's particles.
+
+use crate::boundary::MinImage;
+use crate::contact::History;
+use crate::domain::Domain;
+use crate::error::{Error, Result};
+use crate::math::{Quat, Vec3};
+use crate::neighbor::force_block;
+use crate::particles::Particles;
+use crate::simulation::{PairSprings, Simulation, WallContact};
+use mpi::collective::CommunicatorCollectives;
+use mpi::datatype::{Partition, PartitionMut};
+use mpi::topology::{Communicator, SimpleCommunicator};
+
+fn world() -> SimpleCommunicator {
+    SimpleCommunicator::world()
+}
+
+/// Offsets of consecutive runs of `counts`.
+fn offsets(counts: &[i32]) -> Vec<i32> {
+    counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect()
+}
+
+/// Send `out[d]` to rank d; the buffers every rank sent here, by rank (`counts`: their
+/// lengths if known, else exchanged first).
+fn exchange(out: &[Vec<f64>], counts: Option<&[i32]>) -> Vec<Vec<f64>> {
+    let w = world();
+    let k = w.size() as usize;
+    let send_counts: Vec<i32> = out.iter().map(|b| b.len() as i32).collect();
+    if std::env::var("DEM_MPI_TRACE").is_ok() {
+        eprintln!("rank {} exchange send {:?} known {:?}", w.rank(), send_counts, counts);
+    }
+    let recv_counts = match counts {
+        Some(c) => c.to_vec(),
+        None => {
+            let mut c = vec![0i32; k];
+            w.all_to_all_into(&send_counts[..], &mut c[..]);
+            c
+        }
+    };
+    let flat = out.concat();
+    let mut got = vec![0.0f64; recv_counts.iter().map(|&c| c as usize).sum()];
+    {
+        let (sd, rd) = (offsets(&send_counts), offsets(&recv_counts));
+        let send = Partition::new(&flat[..], &send_counts[..], &sd[..]);
+        let mut recv = PartitionMut::new(&mut got[..], &recv_counts[..], &rd[..]);
+        w.all_to_all_varcount_into(&send, &mut recv);
+    }
+    let mut at = 0;
+    recv_counts
+        .iter()
+        .map(|&c| {
+            let part = got[at..at + c as usize].to_vec();
+            at += c as usize;
+            part
+        })
+        .collect()
+}
+
+/// A u64 carried in an f64 message word (its bits).
+fn word(x: u64) -> f64 {
+    f64::from_bits(x)
+}
+
+fn unword(x: f64) -> u64 {
+    x.to_bits()
+}
+
+/// Words of a particle record: key, id, x, v, ω, q, F, τ, r, species, m, 1/m, 1/I.
+const PARTICLE_WORDS: usize = 26;
+/// Words of a spring record: id P, id I, sliding, rolling, torsion.
+const SPRING_WORDS: usize = 11;
+/// Words of a wall contact record.
+const WALL_WORDS: usize = 28;
+
+/// Append particle `i`'s record (with its inverse mass and inertia `inv`).
+fn put_particle(b: &mut Vec<f64>, p: &Particles, i: usize, key: u64, inv: (f64, f64)) {
+    let q = p.orientation_of(i);
+    b.extend([word(key), word(p.id[i] as u64)]);
+    for v in [p.pos[i], p.vel[i], p.angular_velocity_of(i)] {
+        b.extend(v.iter());
+    }
+    b.extend([q.q0, q.q1, q.q2, q.q3]);
+    for v in [p.force[i], p.torque_of(i)] {
+        b.extend(v.iter());
+    }
+    b.extend([p.radius[i], word(p.species[i] as u64), p.mass[i], inv.0, inv.1]);
+}
+
+fn vec3(w: &[f64]) -> Vec3 {
+    Vec3::new(w[0], w[1], w[2])
+}
+
+/// A particle record read back: (key, id, words).
+struct Record<'a>(&'a [f64]);
+
+impl Record<'_> {
+    fn key(&self) -> u64 {
+        unword(self.0[0])
+    }
+    fn pos(&self) -> Vec3 {
+        vec3(&self.0[2..5])
+    }
+}
+
+/// Particles from records in key order; ghosts (`ghost[k]`) with inverse mass and inertia 0.
+fn particles_from(records: &[Record], ghost: &[bool], spin: bool, id_bound: usize) -> Particles {
+    let mut p = Particles::default();
+    for r in records {
+        let w = r.0;
+        let d = crate::particles::ParticleData {
+            position: vec3(&w[2..5]),
+            velocity: vec3(&w[5..8]),
+            angular_velocity: vec3(&w[8..11]),
+            orientation: Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] },
+            force: vec3(&w[15..18]),
+            torque: vec3(&w[18..21]),
+            radius: w[21],
+            species: unword(w[22]) as usize,
+            fixed: false,
+        };
+        p.push(&d, w[23], 1.0);
+    }
+    if spin {
+        p.store_spin();
+    }
+    let bound = records.iter().map(|r| unword(r.0[1]) as usize + 1).max().unwrap_or(0).max(id_bound);
+    p.index_of = vec![u32::MAX; bound];
+    for (k, r) in records.iter().enumerate() {
+        let id = unword(r.0[1]) as u32;
+        p.id[k] = id;
+        p.index_of[id as usize] = k as u32;
+        (p.inv_mass[k], p.inv_inertia[k]) = if ghost[k] { (0.0, 0.0) } else { (r.0[24], r.0[25]) };
+    }
+    p
+}
+
+fn put_spring(b: &mut Vec<f64>, ids: (u32, u32), h: &History) {
+    b.extend([word(ids.0 as u64), word(ids.1 as u64)]);
+    for v in [h.sliding, h.rolling, h.torsion] {
+        b.extend(v.iter());
+    }
+}
+
+fn get_spring(w: &[f64]) -> ((u32, u32), History) {
+    let ids = (unword(w[0]) as u32, unword(w[1]) as u32);
+    (ids, History { sliding: vec3(&w[2..5]), rolling: vec3(&w[5..8]), torsion: vec3(&w[8..11]) })
+}
+
+/// A wall contact with the particle's id in place of its storage index.
+fn put_wall(b: &mut Vec<f64>, id: u32, wc: &WallContact) {
+    b.extend([word(id as u64), word(wc.wall as u64)]);
+    for v in [wc.force, wc.torque, wc.contact_torque, wc.contact_point] {
+        b.extend(v.iter());
+    }
+    b.push(wc.overlap);
+    b.extend(wc.normal.iter());
+    b.push(wc.normal_force);
+    for v in [wc.history.sliding, wc.history.rolling, wc.history.torsion] {
+        b.extend(v.iter());
+    }
+}
+
+fn get_wall(w: &[f64]) -> (u32, WallContact) {
+    let id = unword(w[0]) as u32;
+    let wc = WallContact {
+        particle: id,
+        wall: unword(w[1]) as u32,
+        force: vec3(&w[2..5]),
+        torque: vec3(&w[5..8]),
+        contact_torque: vec3(&w[8..11]),
+        contact_point: vec3(&w[11..14]),
+        overlap: w[14],
+        normal: vec3(&w[15..18]),
+        normal_force: w[18],
+        history: History { sliding: vec3(&w[19..22]), rolling: vec3(&w[22..25]), torsion: vec3(&w[25..28]) },
+    };
+    (id, wc)
+}
+
+/// A message of three sections: particles, springs, wall contacts (each a count, then records).
+#[derive(Default)]
+struct Message {
+    particles: Vec<f64>,
+    springs: Vec<f64>,
+    walls: Vec<f64>,
+}
+
+impl Message {
+    fn pack(&self) -> Vec<f64> {
+        let mut b = Vec::with_capacity(3 + self.particles.len() + self.springs.len() + self.walls.len());
+        for (part, size) in
+            [(&self.particles, PARTICLE_WORDS), (&self.springs, SPRING_WORDS), (&self.walls, WALL_WORDS)]
+        {
+            b.push(word((part.len() / size) as u64));
+            b.extend_from_slice(part);
+        }
+        b
+    }
+
+    /// The sections of a packed message.
+    fn sections(b: &[f64]) -> [&[f64]; 3] {
+        let mut at = 0;
+        [PARTICLE_WORDS, SPRING_WORDS, WALL_WORDS].map(|size| {
+            if at >= b.len() {
+                return &b[0..0];
+            }
+            let n = unword(b[at]) as usize * size;
+            let part = &b[at + 1..at + 1 + n];
+            at += 1 + n;
+            part
+        })
+    }
+}
+
+/// The grid of bricks: per axis its cuts (d + 1 values, −∞ and +∞ at the ends) and, for a
+/// periodic axis, its interval.
+#[derive(Clone, Debug)]
+struct Bricks {
+    dims: [usize; 3],
+    cuts: [Vec<f64>; 3],
+    period: [Option<(f64, f64)>; 3],
+}
+
+impl Bricks {
+    /// The rank of brick (i, j, k).
+    fn rank_of(&self, ix: [usize; 3]) -> usize {
+        (ix[0] * self.dims[1] + ix[1]) * self.dims[2] + ix[2]
+    }
+
+    /// The brick index along axis `a` of coordinate x.
+    fn index(&self, a: usize, x: f64) -> usize {
+        let c = &self.cuts[a];
+        // the last cut at or below x (NaN: the first brick)
+        c[1..c.len() - 1].partition_point(|&cut| cut <= x)
+    }
+
+    /// The rank owning position x.
+    fn owner(&self, x: &Vec3) -> usize {
+        self.rank_of([0, 1, 2].map(|a| self.index(a, x[a])))
+    }
+
+    /// The ranks (other than `owner`) whose brick, widened by `margin`, holds x or one of its
+    /// periodic images, increasing.
+    fn ghost_ranks(&self, x: &Vec3, margin: f64, owner: usize, out: &mut Vec<usize>) {
+        out.clear();
+        let mut along: [Vec<usize>; 3] = Default::default();
+        for a in 0..3 {
+            let c = &self.cuts[a];
+            let images: &[f64] = &match self.period[a] {
+                Some((lo, hi)) => [x[a], x[a] - (hi - lo), x[a] + (hi - lo)],
+                None => [x[a], x[a], x[a]],
+            };
+            for b in 0..self.dims[a] {
+                if images.iter().any(|&y| y >= c[b] - margin && y < c[b + 1] + margin) {
+                    along[a].push(b);
+                }
+            }
+        }
+        for &i in &along[0] {
+            for &j in &along[1] {
+                for &k in &along[2] {
+                    let r = self.rank_of([i, j, k]);
+                    if r != owner {
+                        out.push(r);
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+}
+
+/// The factorisation d₀ d₁ d₂ = k with the least cut area in a box of sides `size` (cuts of a
+/// periodic axis wrap around: d of them, else d − 1); flat axes (size 0) are not cut.
+fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
+    let mut best = ([k, 1, 1], f64::INFINITY);
+    for d0 in (1..=k).filter(|d| k.is_multiple_of(*d)) {
+        for d1 in (1..=k / d0).filter(|d| (k / d0).is_multiple_of(*d)) {
+            let d = [d0, d1, k / d0 / d1];
+            let mut area = 0.0;
+            for a in 0..3 {
+                if d[a] > 1 && size[a] <= 0.0 {
+                    area = f64::INFINITY;
+                }
+                let cuts = if periodic[a] && d[a] > 1 { d[a] } else { d[a] - 1 } as f64;
+                area += cuts * size[(a + 1) % 3].max(f64::MIN_POSITIVE) * size[(a + 2) % 3].max(f64::MIN_POSITIVE);
+            }
+            if area < best.1 {
+                best = (d, area);
+            }
+        }
+    }
+    best.0
+}
+
+/// Most coordinates per axis a rank contributes to the cut quantiles.
+const CUT_SAMPLES: usize = 1 << 14;
+
+/// Start MPI if this process was launched by `mpirun` with several ranks: the returned universe
+/// ends MPI when dropped. The time loop calls MPI from a thread of rayon's pool, one call at a
+/// time (`Serialized`).
+pub fn start() -> Option<mpi::environment::Universe> {
+    if !Decomposition::launched() {
+        return None;
+    }
+    let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Serialized)?;
+    Some(universe)
+}
+
+/// One rank's side of the decomposition ([`Domain`]).
+pub struct Decomposition {
+    rank: usize,
+    size: usize,
+    /// Every rank holds the whole scene (before the first force evaluation).
+    whole: bool,
+    bricks: Option<Bricks>,
+    /// Per local slot: a copy of another rank's particle.
+    ghost: Vec<bool>,
+    /// Per local slot: its place in the whole scene's order.
+    key: Vec<u64>,
+    /// The keys are the storage indices of a whole scene 0..n (before the first reorder).
+    dense: bool,
+    /// First key of each force block but the first (the whole scene's cuts), while valid.
+    block_keys: Option<Vec<u64>>,
+    /// Per rank: the owned slots whose ghosts it holds, in key order.
+    send: Vec<Vec<u32>>,
+    /// Per rank: the ghost slots it owns, in key order.
+    recv: Vec<Vec<u32>>,
+    /// Words a ghost update carries per particle (x, v, and ω where stored).
+    update_words: usize,
+    /// Particles in the whole scene, and one more than the largest id.
+    whole_len: usize,
+    id_bound: usize,
+    /// Step of the last cut into bricks.
+    cut_step: u64,
+}
+
+impl Decomposition {
+    /// Whether this process runs under `mpirun` with more than one rank.
+    pub fn launched() -> bool {
+        std::env::var("OMPI_COMM_WORLD_SIZE").or_else(|_| std::env::var("PMI_SIZE")).is_ok_and(|s| s != "1")
+    }
+
+    /// Make `sim` (the whole scene, the same on every rank) this rank's part of it; the cut into
+    /// bricks follows at its first force evaluation.
+    pub fn attach(sim: &mut Simulation) -> Result<()> {
+        if sim.integrator.split().is_none() {
+            return Err(Error::invalid(
+                "integrator",
+                format!(
+                    "{} cannot run on several MPI ranks (its derivative history does not move with the particles); use velocity_verlet",
+                    sim.integrator.as_str()
+                ),
+            ));
+        }
+        if sim.time_step_auto {
+            sim.time_step = sim.auto_time_step()?;
+            sim.time_step_auto = false;
+        }
+        sim.refresh_masses();
+        let w = world();
+        let n = sim.particles.len();
+        let d = Decomposition {
+            rank: w.rank() as usize,
+            size: w.size() as usize,
+            whole: true,
+            bricks: None,
+            ghost: vec![false; n],
+            key: (0..n as u64).collect(),
+            dense: true,
+            block_keys: None,
+            send: Vec::new(),
+            recv: Vec::new(),
+            update_words: 0,
+            whole_len: n,
+            id_bound: sim.particles.index_of.len(),
+            cut_step: 0,
+        };
+        sim.domain.0 = Some(Box::new(d));
+        Ok(())
+    }
+
+    /// Stop every rank with `code` (after this rank's error was printed).
+    pub fn abort(code: i32) -> ! {
+        world().abort(code)
+    }
+
+    /// Whether this rank writes the files.
+    pub fn writes() -> bool {
+        world().rank() == 0
+    }
+
+    /// Σ of each entry over the ranks (each rank's own values while every rank holds the whole
+    /// scene).
+    fn sum_counts(&self, local: &[u64]) -> Vec<u64> {
+        if self.whole {
+            return local.to_vec();
+        }
+        let mut out = vec![0u64; local.len()];
+        world().all_reduce_into(local, &mut out[..], mpi::collective::SystemOperation::sum());
+        out
+    }
+
+    /// Min and max of each entry of (lo, hi) over the ranks.
+    fn box_over_ranks(&self, lo: [f64; 3], hi: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+        if self.whole {
+            return (lo, hi);
+        }
+        let mut out = [0.0; 6];
+        let neg = [-lo[0], -lo[1], -lo[2], hi[0], hi[1], hi[2]];
+        world().all_reduce_into(&neg[..], &mut out[..], mpi::collective::SystemOperation::max());
+        ([-out[0], -out[1], -out[2]], [out[3], out[4], out[5]])
+    }
+
+    /// The slots this rank owns.
+    fn owned(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.ghost.len()).filter(|&i| !self.ghost[i])
+    }
+
+    /// Cut the box into bricks by the owned particles' coordinates.
+    fn cut(&self, sim: &Simulation) -> Bricks {
+        let p = &sim.particles;
+        let mut period = [None; 3];
+        for b in &sim.boundaries {
+            period[b.axis] = Some((b.lo, b.hi));
+        }
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for i in self.owned() {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p.pos[i][a]);
+                hi[a] = hi[a].max(p.pos[i][a]);
+            }
+        }
+        let (lo, hi) = self.box_over_ranks(lo, hi);
+        let size = [0, 1, 2].map(|a| period[a].map_or((hi[a] - lo[a]).max(0.0), |(l, h)| h - l));
+        let dims = brick_dims(self.size, size, period.map(|q| q.is_some()));
+        let owned: Vec<usize> = self.owned().collect();
+        let stride = owned.len().div_ceil(CUT_SAMPLES).max(1);
+        let cuts = [0, 1, 2].map(|a| {
+            if dims[a] == 1 {
+                return vec![f64::NEG_INFINITY, f64::INFINITY];
+            }
+            let mine: Vec<f64> = owned.iter().step_by(stride).map(|&i| p.pos[i][a]).collect();
+            let mut all = if self.whole { mine } else { self.gather_all(&mine) };
+            all.sort_unstable_by(f64::total_cmp);
+            let mut c = vec![f64::NEG_INFINITY];
+            c.extend((1..dims[a]).map(|t| all.get(t * all.len() / dims[a]).copied().unwrap_or(0.0)));
+            c.push(f64::INFINITY);
+            c
+        });
+        Bricks { dims, cuts, period }
+    }
+
+    /// Every rank's `mine`, concatenated in rank order, on every rank.
+    fn gather_all(&self, mine: &[f64]) -> Vec<f64> {
+        let out: Vec<Vec<f64>> = (0..self.size).map(|_| mine.to_vec()).collect();
+        exchange(&out, None).concat()
+    }
+
+    /// The first keys of the whole scene's force blocks after the first.
+    fn find_block_keys(&self) -> Vec<u64> {
+        let n = self.whole_len;
+        let block = force_block(n);
+        let targets: Vec<u64> = (1..n.div_ceil(block).max(1)).map(|t| (t * block) as u64).collect();
+        if self.dense || targets.is_empty() {
+            return targets;
+        }
+        // the key of global index t: the least k with more than t keys ≤ k, by bisection
+        let mut mine: Vec<u64> = self.owned().map(|i| self.key[i]).collect();
+        mine.sort_unstable();
+        let (mut lo, mut hi) = (vec![0u64; targets.len()], vec![u64::MAX; targets.len()]);
+        while lo.iter().zip(&hi).any(|(l, h)| l < h) {
+            let mid: Vec<u64> = lo.iter().zip(&hi).map(|(&l, &h)| l + (h - l) / 2).collect();
+            let count: Vec<u64> = mid.iter().map(|&m| mine.partition_point(|&k| k <= m) as u64).collect();
+            let total = self.sum_counts(&count);
+            for t in 0..targets.len() {
+                if lo[t] < hi[t] {
+                    if total[t] > targets[t] {
+                        hi[t] = mid[t];
+                    } else {
+                        lo[t] = mid[t] + 1;
+                    }
+                }
+            }
+        }
+        lo
+    }
+}
+
+impl Domain for Decomposition {
+    fn size(&self) -> usize {
+        self.size
+    }
+
+    fn rank(&self) -> usize {
+        self.rank
+    }
+
+    fn whole_len(&self) -> usize {
+        self.whole_len
+    }
+
+    fn is_ghost(&self, i: usize) -> bool {
+        self.ghost.get(i).copied().unwrap_or(false)
+    }
+
+    fn wants_redistribute(&self) -> bool {
+        self.whole
+    }
+
+    fn any(&self, b: bool) -> bool {
+        if self.whole {
+            return b;
+        }
+        let mut out = 0u8;
+        world().all_reduce_into(&(b as u8), &mut out, mpi::collective::SystemOperation::max());
+        out != 0
+    }
+
+    fn max(&self, x: f64) -> f64 {
+        if self.whole {
+            return x;
+        }
+        let mine = [if x.is_nan() { f64::NEG_INFINITY } else { x }, if x.is_nan() { 1.0 } else { 0.0 }];
+        let mut out = [0.0; 2];
+        world().all_reduce_into(&mine[..], &mut out[..], mpi::collective::SystemOperation::max());
+        if out[1] > 0.0 { f64::NAN } else { out[0] }
+    }
+
+    fn sum(&self, x: f64) -> f64 {
+        if self.whole {
+            return x;
+        }
+        let mut all = vec![0.0; self.size];
+        world().all_gather_into(&x, &mut all[..]);
+        all.iter().sum()
+    }
+
+    fn update_ghosts(&mut self, p: &mut Particles, rotation: bool) {
+        if self.whole {
+            return;
+        }
+        // ω travels where it is integrated (the model is the same on every rank)
+        let spin = rotation;
+        self.update_words = if spin { 9 } else { 6 };
+        if spin {
+            p.store_spin();
+        }
+        let out: Vec<Vec<f64>> = self
+            .send
+            .iter()
+            .map(|slots| {
+                let mut b = Vec::with_capacity(slots.len() * self.update_words);
+                for &i in slots {
+                    let i = i as usize;
+                    b.extend(p.pos[i].iter().chain(p.vel[i].iter()));
+                    if spin {
+                        b.extend(p.ang_vel[i].iter());
+                    }
+                }
+                b
+            })
+            .collect();
+        let counts: Vec<i32> = self.recv.iter().map(|r| (r.len() * self.update_words) as i32).collect();
+        let got = exchange(&out, Some(&counts));
+        for (slots, b) in self.recv.iter().zip(&got) {
+            for (&i, w) in slots.iter().zip(b.chunks_exact(self.update_words)) {
+                let i = i as usize;
+                p.pos[i] = vec3(&w[0..3]);
+                p.vel[i] = vec3(&w[3..6]);
+                if spin {
+                    p.ang_vel[i] = vec3(&w[6..9]);
+                }
+                // a mass update from the species leaves a ghost's inverses alone
+                (p.inv_mass[i], p.inv_inertia[i]) = (0.0, 0.0);
+            }
+        }
+    }
+
+    fn reorder(&mut self, sim: &mut Simulation) {
+        if self.whole_len < crate::pipeline::REORDER_MIN_PARTICLES {
+            return;
+        }
+        let p = &sim.particles;
+        let (lo, hi) = {
+            let mut scan = (p.pos.iter().enumerate().filter(|(i, _)| !self.ghost[*i]).map(|(_, x)| x)).fold(
+                ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+                |(mut lo, mut hi), x| {
+                    for a in 0..3 {
+                        lo[a] = lo[a].min(x[a]);
+                        hi[a] = hi[a].max(x[a]);
+                    }
+                    (lo, hi)
+                },
+            );
+            scan = self.box_over_ranks(scan.0, scan.1);
+            scan
+        };
+        let (_, r_max) = sim.radius_range();
+        let key = crate::neighbor::cell_key((lo, hi), self.whole_len, &sim.boundaries, 2.0 * r_max);
+        for i in 0..p.len() {
+            if !self.ghost[i] {
+                self.key[i] = key(&p.pos[i], p.id[i]);
+            }
+        }
+        self.dense = false;
+        self.block_keys = None;
+        // the particles take their new places at the rebuild this asks for
+        sim.contacts.neighbors.invalidate();
+    }
+
+    fn redistribute(&mut self, sim: &mut Simulation) {
+        let me = self.rank;
+        let p = &sim.particles;
+        let n = p.len();
+        // the whole scene's radii, count and ids
+        let (mut r_lo, mut r_hi) = (f64::INFINITY, 0.0f64);
+        let mut count = 0u64;
+        for i in self.owned() {
+            r_lo = r_lo.min(p.radius[i]);
+            r_hi = r_hi.max(p.radius[i]);
+            count += 1;
+        }
+        let (lo, hi) = self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]);
+        sim.radius_whole = Some(if count == 0 && lo[0].is_infinite() { (0.0, 0.0) } else { (lo[0], hi[0]) });
+        self.whole_len = self.sum_counts(&[count])[0] as usize;
+        // the skin of the lists to come, and the ghost layer it needs
+        sim.adapt_skin();
+        let skin = sim.contacts.neighbors.skin;
+        let margin = (2.0 * sim.radius_range().1 + skin) * (1.0 + 1e-9);
+        let rebalance = match &self.bricks {
+            None => true,
+            Some(_) => {
+                let counts = self.gather_all(&[count as f64]);
+                let mean = self.whole_len as f64 / self.size as f64;
+                counts.iter().any(|&c| c > 1.1 * mean + 16.0) && sim.steps >= self.cut_step + 1000
+            }
+        };
+        if rebalance {
+            self.bricks = Some(self.cut(sim));
+            self.cut_step = sim.steps;
+        }
+        let bricks = self.bricks.clone().expect("cut above");
+        let mut pending = std::mem::take(&mut sim.contacts.pending_pair_history);
+        let p = &sim.particles;
+        let c = &sim.contacts;
+
+        // what stays here (slot, as ghost) and what goes where
+        let mut keep: Vec<(usize, bool)> = Vec::new();
+        let mut out: Vec<Message> = (0..self.size).map(|_| Message::default()).collect();
+        let mut owner_of = vec![usize::MAX; n];
+        let mut targets = Vec::new();
+        for i in self.owned() {
+            let o = bricks.owner(&p.pos[i]);
+            owner_of[i] = o;
+            bricks.ghost_ranks(&p.pos[i], margin, o, &mut targets);
+            let inv = (p.inv_mass[i], p.inv_inertia[i]);
+            if o == me {
+                keep.push((i, false));
+            } else if !self.whole {
+                put_particle(&mut out[o].particles, p, i, self.key[i], inv);
+            }
+            for &s in &targets {
+                if s == me {
+                    keep.push((i, true));
+                } else if !self.whole {
+                    put_particle(&mut out[s].particles, p, i, self.key[i], inv);
+                }
+            }
+        }
+        // the springs of the touching pairs: kept here by ids, and sent with a particle that
+        // changes owner
+        if c.model.friction {
+            for (k, pr) in c.neighbors.pairs.iter().enumerate() {
+                let (a, b) = (pr[0] as usize, pr[1] as usize);
+                if !c.pair_touch.get(k).copied().unwrap_or(false) || a >= n || b >= n {
+                    continue;
+                }
+                let (oa, ob) = (owner_of[a], owner_of[b]);
+                if oa == usize::MAX && ob == usize::MAX {
+                    // between two ghosts: not this rank's to know
+                    continue;
+                }
+                let Some(h) = c.pair_hist.get(k) else { continue };
+                let ids = (p.id[a], p.id[b]);
+                pending.entry(ids).or_insert(h);
+                if !self.whole {
+                    for o in [oa, ob] {
+                        if o != usize::MAX && o != me {
+                            put_spring(&mut out[o].springs, ids, &h);
+                        }
+                    }
+                }
+            }
+        }
+        let mut walls: Vec<(u32, WallContact)> = Vec::new();
+        for wc in &c.wall_contacts {
+            let i = wc.particle as usize;
+            if i >= n || owner_of[i] == usize::MAX {
+                continue;
+            }
+            if owner_of[i] == me {
+                walls.push((p.id[i], *wc));
+            } else if !self.whole {
+                put_wall(&mut out[owner_of[i]].walls, p.id[i], wc);
+            }
+        }
+        let got =
+            if self.whole { Vec::new() } else { exchange(&out.iter().map(Message::pack).collect::<Vec<_>>(), None) };
+
+        // the new local set, in key order
+        let mut mine: Vec<f64> = Vec::with_capacity(keep.len() * PARTICLE_WORDS);
+        for &(i, _) in &keep {
+            put_particle(&mut mine, p, i, self.key[i], (p.inv_mass[i], p.inv_inertia[i]));
+        }
+        let mut records: Vec<(Record, bool)> =
+            mine.chunks_exact(PARTICLE_WORDS).zip(&keep).map(|(w, &(_, g))| (Record(w), g)).collect();
+        for b in &got {
+            let [parts, springs, wall_part] = Message::sections(b);
+            for w in parts.chunks_exact(PARTICLE_WORDS) {
+                let r = Record(w);
+                let ghost = bricks.owner(&r.pos()) != me;
+                records.push((r, ghost));
+            }
+            for w in springs.chunks_exact(SPRING_WORDS) {
+                let (ids, h) = get_spring(w);
+                pending.insert(ids, h);
+            }
+            walls.extend(wall_part.chunks_exact(WALL_WORDS).map(get_wall));
+        }
+        records.sort_unstable_by_key(|(r, _)| r.key());
+        let ghost: Vec<bool> = records.iter().map(|(_, g)| *g).collect();
+        let recs: Vec<Record> = records.iter().map(|(r, _)| Record(r.0)).collect();
+        let spin = p.spin_stored();
+        let q = particles_from(&recs, &ghost, spin, self.id_bound);
+        self.key = recs.iter().map(Record::key).collect();
+        self.ghost = ghost;
+        drop(records);
+
+        // who updates whose ghosts, in key order on both sides
+        self.send = vec![Vec::new(); self.size];
+        self.recv = vec![Vec::new(); self.size];
+        for i in 0..q.len() {
+            if self.ghost[i] {
+                self.recv[bricks.owner(&q.pos[i])].push(i as u32);
+            } else {
+                bricks.ghost_ranks(&q.pos[i], margin, me, &mut targets);
+                for &s in &targets {
+                    self.send[s].push(i as u32);
+                }
+            }
+        }
+        self.whole = false;
+        if self.block_keys.is_none() {
+            self.block_keys = Some(self.find_block_keys());
+        }
+        let keys = &self.key;
+        let mut starts = vec![0u32];
+        starts.extend(self.block_keys.iter().flatten().map(|&k| keys.partition_point(|&x| x < k) as u32));
+        starts.push(q.len() as u32);
+
+        // the contact state follows the particles: springs by ids, wall contacts re-indexed
+        let c = &mut sim.contacts;
+        for (id, wc) in &mut walls {
+            wc.particle = q.index_of[*id as usize];
+        }
+        let mut wall_contacts: Vec<WallContact> = walls.into_iter().map(|(_, wc)| wc).collect();
+        wall_contacts.sort_unstable_by_key(|wc| (wc.particle, wc.wall));
+        c.wall_contacts = wall_contacts;
+        c.prev_wall_contacts.clear();
+        c.neighbors.release();
+        c.pair_force.clear();
+        c.pair_touch.clear();
+        c.pair_hist.release();
+        c.pair_torque.clear();
+        c.pending_pair_history = pending;
+        c.neighbors.fixed_blocks = Some(starts);
+        c.neighbors.uniform_allowances = true;
+        sim.particles = q;
+        let mi = MinImage::from_boundaries(&sim.boundaries);
+        sim.rebuild_lists(&mi);
+    }
+
+    fn gather(&mut self, sim: &Simulation) -> Option<Simulation> {
+        if self.whole {
+            return (self.rank == 0).then(|| sim.clone());
+        }
+        let p = &sim.particles;
+        let c = &sim.contacts;
+        let mut m = Message::default();
+        for i in self.owned() {
+            put_particle(&mut m.particles, p, i, self.key[i], (p.inv_mass[i], p.inv_inertia[i]));
+        }
+        // the touching pairs whose P is here: ids, force on P, torques, springs
+        let friction = c.model.friction;
+        let mut pairs: Vec<f64> = Vec::new();
+        for (k, pr) in c.neighbors.pairs.iter().enumerate() {
+            let (a, b) = (pr[0] as usize, pr[1] as usize);
+            if self.ghost[a] || !c.pair_touch.get(k).copied().unwrap_or(false) {
+                continue;
+            }
+            put_spring(&mut pairs, (p.id[a], p.id[b]), &c.pair_hist.get(k).unwrap_or_default());
+            pairs.extend(c.pair_force[k].iter());
+            let t = if friction { c.pair_torque[k] } else { [Vec3::zeros(); 2] };
+            pairs.extend(t[0].iter().chain(t[1].iter()));
+        }
+        for wc in &c.wall_contacts {
+            let i = wc.particle as usize;
+            if !self.ghost[i] {
+                put_wall(&mut m.walls, p.id[i], wc);
+            }
+        }
+        let mut packed = m.pack();
+        packed.extend(pairs);
+        let mut out = vec![Vec::new(); self.size];
+        out[0] = packed;
+        let got = exchange(&out, None);
+        if self.rank != 0 {
+            return None;
+        }
+        // the whole scene in the serial order, its contacts as the serial evaluation left them
+        let mut records: Vec<Record> = Vec::new();
+        let mut springs: Vec<(u32, u32, History, Vec3, [Vec3; 2])> = Vec::new();
+        let mut walls: Vec<(u32, WallContact)> = Vec::new();
+        for b in &got {
+            let [parts, _, wall_part] = Message::sections(b);
+            records.extend(parts.chunks_exact(PARTICLE_WORDS).map(Record));
+            walls.extend(wall_part.chunks_exact(WALL_WORDS).map(get_wall));
+            let used = 3 + parts.len() + wall_part.len();
+            for w in b[used..].chunks_exact(SPRING_WORDS + 9) {
+                let ((ia, ib), h) = get_spring(w);
+                let f = vec3(&w[SPRING_WORDS..SPRING_WORDS + 3]);
+                let t = [vec3(&w[SPRING_WORDS + 3..SPRING_WORDS + 6]), vec3(&w[SPRING_WORDS + 6..SPRING_WORDS + 9])];
+                springs.push((ia, ib, h, f, t));
+            }
+        }
+        records.sort_unstable_by_key(Record::key);
+        let ghost = vec![false; records.len()];
+        let q = particles_from(&records, &ghost, p.spin_stored(), self.id_bound);
+        let mut whole = sim.clone();
+        whole.domain = Default::default();
+        whole.radius_whole = None;
+        let wc = &mut whole.contacts;
+        wc.neighbors = Default::default();
+        wc.neighbors.skin = c.neighbors.skin;
+        let index = |id: u32| q.index_of[id as usize];
+        let mut list: Vec<([u32; 2], History, Vec3, [Vec3; 2])> =
+            springs.into_iter().map(|(ia, ib, h, f, t)| ([index(ia), index(ib)], h, f, t)).collect();
+        list.sort_unstable_by_key(|e| e.0);
+        wc.neighbors.pairs = list.iter().map(|e| e.0).collect();
+        wc.pair_touch = vec![true; list.len()];
+        wc.pair_force = list.iter().map(|e| e.2).collect();
+        wc.pair_torque = if friction { list.iter().map(|e| e.3).collect() } else { Vec::new() };
+        wc.pair_hist = if friction {
+            let mut h = PairSprings::default();
+            h.refill(c.model.rolling, list.len(), |k| list[k].1);
+            h
+        } else {
+            PairSprings::default()
+        };
+        let mut wall_contacts: Vec<WallContact> = walls
+            .into_iter()
+            .map(|(id, mut w)| {
+                w.particle = index(id);
+                w
+            })
+            .collect();
+        wall_contacts.sort_unstable_by_key(|w| (w.particle, w.wall));
+        wc.wall_contacts = wall_contacts;
+        wc.prev_wall_contacts.clear();
+        wc.pending_pair_history.clear();
+        wc.records_deferred = false;
+        whole.particles = q;
+        whole.sum_wall_forces();
+        Some(whole)
+    }
+}
