@@ -325,6 +325,12 @@ fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
 
 /// Most coordinates per axis a rank contributes to the cut quantiles.
 const CUT_SAMPLES: usize = 1 << 14;
+/// The work of a particle's own passes in units of a candidate pair's.
+const PARTICLE_WORK: f64 = 2.0;
+/// The bricks are cut again when a rank's work exceeds the mean by this factor ...
+const REBALANCE: f64 = 1.1;
+/// ... at most once in this many steps.
+const REBALANCE_EVERY: u64 = 1000;
 
 /// Start MPI if this process was launched by `mpirun` with several ranks: the returned universe
 /// ends MPI when dropped. The time loop calls MPI from a thread of rayon's pool, one call at a
@@ -361,8 +367,9 @@ pub struct Decomposition {
     /// Particles in the whole scene, and one more than the largest id.
     whole_len: usize,
     id_bound: usize,
-    /// Step of the last cut into bricks.
+    /// Step of the last cut into bricks, and whether it weighed the particles by their pairs.
     cut_step: u64,
+    weighed: bool,
 }
 
 impl Decomposition {
@@ -405,6 +412,7 @@ impl Decomposition {
             whole_len: n,
             id_bound: sim.particles.index_of.len(),
             cut_step: 0,
+            weighed: false,
         };
         sim.domain.0 = Some(Box::new(d));
         Ok(())
@@ -448,7 +456,7 @@ impl Decomposition {
     }
 
     /// Cut the box into bricks by the owned particles' coordinates.
-    fn cut(&self, sim: &Simulation) -> Bricks {
+    fn cut(&self, sim: &Simulation, weight: &[f64]) -> Bricks {
         let p = &sim.particles;
         let mut period = [None; 3];
         for b in &sim.boundaries {
@@ -471,11 +479,21 @@ impl Decomposition {
             if dims[a] == 1 {
                 return vec![f64::NEG_INFINITY, f64::INFINITY];
             }
-            let mine: Vec<f64> = owned.iter().step_by(stride).map(|&i| p.pos[i][a]).collect();
-            let mut all = if self.whole { mine } else { self.gather_all(&mine) };
-            all.sort_unstable_by(f64::total_cmp);
+            // (coordinate, weight) of a sample, sorted; cut where the weight reaches t/d
+            let mine: Vec<f64> = owned.iter().step_by(stride).flat_map(|&i| [p.pos[i][a], weight[i]]).collect();
+            let all = if self.whole { mine } else { self.gather_all(&mine) };
+            let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
+            sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
+            let total: f64 = sample.iter().map(|w| w[1]).sum();
             let mut c = vec![f64::NEG_INFINITY];
-            c.extend((1..dims[a]).map(|t| all.get(t * all.len() / dims[a]).copied().unwrap_or(0.0)));
+            let (mut at, mut sum) = (0, 0.0);
+            for t in 1..dims[a] {
+                while at < sample.len() && sum + sample[at][1] <= total * t as f64 / dims[a] as f64 {
+                    sum += sample[at][1];
+                    at += 1;
+                }
+                c.push(sample.get(at).map_or(0.0, |w| w[0]));
+            }
             c.push(f64::INFINITY);
             c
         });
@@ -659,16 +677,29 @@ impl Domain for Decomposition {
         sim.adapt_skin();
         let skin = sim.contacts.neighbors.skin;
         let margin = (2.0 * sim.radius_range().1 + skin) * (1.0 + 1e-9);
+        // the work of a particle: its pass, and its share of the candidate pairs' pass
+        let mut weight = vec![PARTICLE_WORK; n];
+        for pr in &sim.contacts.neighbors.pairs {
+            for i in pr {
+                if let Some(w) = weight.get_mut(*i as usize) {
+                    *w += 0.5;
+                }
+            }
+        }
         let rebalance = match &self.bricks {
             None => true,
             Some(_) => {
-                let counts = self.gather_all(&[count as f64]);
-                let mean = self.whole_len as f64 / self.size as f64;
-                counts.iter().any(|&c| c > 1.1 * mean + 16.0) && sim.steps >= self.cut_step + 1000
+                let load: f64 = self.owned().map(|i| weight[i]).sum();
+                let loads = self.gather_all(&[load]);
+                let mean = loads.iter().sum::<f64>() / self.size as f64;
+                let uneven = loads.iter().any(|&l| l > REBALANCE * mean);
+                // the first cut had no pairs to weigh by
+                uneven && (!self.weighed || sim.steps >= self.cut_step + REBALANCE_EVERY)
             }
         };
         if rebalance {
-            self.bricks = Some(self.cut(sim));
+            self.bricks = Some(self.cut(sim, &weight));
+            self.weighed = !sim.contacts.neighbors.pairs.is_empty();
             self.cut_step = sim.steps;
         }
         let bricks = self.bricks.clone().expect("cut above");

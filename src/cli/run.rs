@@ -68,13 +68,16 @@ pub fn main(args: RunArgs) -> i32 {
             if let Some(u) = &universe {
                 use mpi::topology::Communicator;
                 let w = u.world();
-                eprintln!("rank {} of {}: {e}", w.rank(), w.size());
-                // the other ranks may wait for this one: stop them all, unless every rank
-                // stopped together (an interrupt, which each reports)
-                if e.code() != 130 {
-                    crate::mpi::Decomposition::abort(e.code());
+                // every rank stopped together at an interrupt: rank 0 tells
+                if e.code() == 130 {
+                    if w.rank() == 0 {
+                        eprintln!("{e}");
+                    }
+                    return e.code();
                 }
-                return e.code();
+                // the other ranks may wait for this one: stop them all
+                eprintln!("rank {} of {}: {e}", w.rank(), w.size());
+                crate::mpi::Decomposition::abort(e.code());
             }
             eprintln!("{e}");
             e.code()
