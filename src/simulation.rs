@@ -49,6 +49,34 @@ impl WallContact {
     };
 }
 
+/// The script a scene came from, as its restart files record it: `dem run --restart FILE`
+/// finds the script there, and warns when its text has changed since.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ScriptOrigin {
+    /// The script's path (absolute where it could be made so).
+    pub path: std::path::PathBuf,
+    /// FNV-1a (64 bit) of its text: a change, not a cryptographic check.
+    pub hash: u64,
+}
+
+impl ScriptOrigin {
+    /// The origin of the script at `path` with text `text`.
+    pub fn new(path: &std::path::Path, text: &str) -> Self {
+        let path = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        ScriptOrigin { path, hash: fnv1a(text.as_bytes()) }
+    }
+
+    /// Whether `text` is the text this origin recorded.
+    pub fn matches(&self, text: &str) -> bool {
+        fnv1a(text.as_bytes()) == self.hash
+    }
+}
+
+/// FNV-1a, 64 bit.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
 /// What the force loop must model for this scene (decided when a run starts).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Model {
@@ -307,6 +335,8 @@ pub struct Simulation {
     pub domain: crate::domain::DomainSlot,
     /// The whole scene's smallest and largest radius, where this is one rank's part of it.
     pub(crate) radius_whole: Option<(f64, f64)>,
+    /// The script this scene came from (written to restart files).
+    pub script: Option<ScriptOrigin>,
 }
 
 impl Default for Simulation {
@@ -351,6 +381,7 @@ impl Simulation {
             masses_stale: false,
             domain: Default::default(),
             radius_whole: None,
+            script: None,
         }
     }
 

@@ -11,8 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// The Rhai script (e.g. scripts/tutorial1.rhai)
-    pub script: PathBuf,
+    /// The Rhai script (e.g. scripts/tutorial1.rhai); with --restart, the one the restart file
+    /// records if left out
+    pub script: Option<PathBuf>,
     #[command(flatten)]
     pub opts: ScriptOptions,
     /// Final time (overrides the script's sim.time_max)
@@ -169,6 +170,7 @@ pub fn load(
         .map_err(|e| Failure::run(format!("cannot create the output directory {}: {e}", out.display())))?;
     let limits = Limits { max_operations: opts.max_ops, ..Limits::default() };
     let mut host = ScriptHost::load_file(script, &out, &opts.set, limits).map_err(Failure::script)?;
+    let origin = crate::io::read_text(script).ok().map(|text| crate::simulation::ScriptOrigin::new(script, &text));
     {
         let mut s = host.simulation().borrow_mut();
         if let Some(t) = tmax {
@@ -193,6 +195,20 @@ pub fn load(
     }
     if let Some(r) = restart {
         let loaded = crate::io::restart::read_file(r).map_err(Failure::run)?;
+        if let (Some(was), Some(now)) = (&loaded.script, &origin)
+            && reports()
+        {
+            if was.path != now.path {
+                eprintln!(
+                    "warning: {} was written by the script {}, and continues with {}",
+                    r.display(),
+                    was.path.display(),
+                    now.path.display()
+                );
+            } else if was.hash != now.hash {
+                eprintln!("warning: the script {} has changed since {} was written", now.path.display(), r.display());
+            }
+        }
         let mut s = host.simulation().borrow_mut();
         let t_max = tmax.unwrap_or(loaded.time_max);
         *s = loaded;
@@ -200,11 +216,33 @@ pub fn load(
     } else {
         host.call("setup_initial_conditions").map_err(Failure::script)?;
     }
+    host.simulation().borrow_mut().script = origin;
     Ok(host)
 }
 
+/// The script of a run: the one given, or the one the restart file records.
+fn script_of(args: &RunArgs) -> Result<PathBuf, Failure> {
+    if let Some(s) = &args.script {
+        return Ok(s.clone());
+    }
+    let Some(r) = &args.restart else {
+        return Err(Failure::script(
+            "give the script to run (dem run SCRIPT), or a restart file (dem run --restart FILE)",
+        ));
+    };
+    let loaded = crate::io::restart::read_file(r).map_err(Failure::run)?;
+    loaded.script.map(|o| o.path).ok_or_else(|| {
+        Failure::script(format!(
+            "{} does not record the script it came from: give it (dem run SCRIPT --restart {})",
+            r.display(),
+            r.display()
+        ))
+    })
+}
+
 fn execute(args: &RunArgs) -> Result<(), Failure> {
-    let mut host = load(&args.script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
+    let script = script_of(args)?;
+    let mut host = load(&script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
     let out = host.out_dir();
     let mut writer = OutputWriter::new(&out).appending(args.restart.is_some());
     if args.restart.is_some() && reports() {
@@ -276,7 +314,7 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
         Err(e) => return Err(run_failure(&e, &writer, &host, args)),
     };
     if let Some(path) = &summary.interrupted {
-        return Err(interrupted(&sim.borrow(), path, args));
+        return Err(interrupted(&sim.borrow(), path, &script));
     }
     host.call("after_solve").map_err(Failure::script)?;
     if show {
@@ -316,13 +354,13 @@ fn run_failure(e: &crate::error::Error, writer: &OutputWriter, host: &ScriptHost
 }
 
 /// A run stopped by Ctrl-C or SIGTERM, with the restart file it wrote and how to continue.
-fn interrupted(sim: &crate::simulation::Simulation, restart: &Path, args: &RunArgs) -> Failure {
+fn interrupted(sim: &crate::simulation::Simulation, restart: &Path, script: &Path) -> Failure {
     Failure {
         message: format!(
-            "interrupted at t = {} (step {}): wrote {p}; dem run {} --restart {p} continues the run",
+            "interrupted at t = {} (step {}): wrote {p}; dem run {} --restart {p} (or dem run --restart {p}) continues the run",
             sim.time,
             sim.steps,
-            args.script.display(),
+            script.display(),
             p = restart.display()
         ),
         code: 130,

@@ -43,7 +43,7 @@
 //! after it:
 //!
 //! ```text
-//! dem version 1 integrator <name> forcesValid 0|1 verletSkin s skinAuto 0|1 [vtkLastSavedTimeStep n] rngSeed s rngDraws n
+//! dem version 1 integrator <name> forcesValid 0|1 verletSkin s skinAuto 0|1 [vtkLastSavedTimeStep n] rngSeed s rngDraws n [script <path, %XX-escaped> scriptHash <16 hex digits>]
 //!   [dataBytes n] [fStatBytes n] [eneBytes n] [pvdBytes n] [wallPvdBytes n]   (lengths of the appended files)
 //! demWall id i normal nx ny nz                        (InfiniteWall: the exact cached normal)
 //! demWall id i faceNormals k n1x n1y n1z ... [displayedSegments m z1 .. zm]
@@ -327,6 +327,9 @@ fn write_dem_tail(sim: &Simulation, records: &[crate::observables::ContactRecord
         o.key_int("vtkLastSavedTimeStep", n);
     }
     o.key_int("rngSeed", sim.rng.seed()).key_int("rngDraws", sim.rng.draws());
+    if let Some(s) = &sim.script {
+        o.word("script").word(&encode_path(&s.path)).word("scriptHash").word(&format!("{:016x}", s.hash));
+    }
     let l = &sim.output.lengths;
     for (key, n) in LENGTH_KEYS.iter().zip([l.data, l.fstat, l.ene, l.particles_pvd, l.walls_pvd]) {
         if let Some(n) = n {
@@ -393,7 +396,38 @@ fn write_face_normals(o: &mut Out, p: &Polytope) {
 // ---------------------------------------------------------------------------------------------
 
 /// Keys whose value is the next word, whatever it looks like.
-const STRING_KEYS: [&str; 4] = ["name", "method", "distribution", "integrator"];
+const STRING_KEYS: [&str; 6] = ["name", "method", "distribution", "integrator", "script", "scriptHash"];
+
+/// A path as one word: `%`, whitespace and control characters as `%XX`.
+fn encode_path(p: &std::path::Path) -> String {
+    let mut out = String::new();
+    for c in p.to_string_lossy().chars() {
+        if c == '%' || c.is_whitespace() || c.is_control() {
+            let mut b = [0; 4];
+            for byte in c.encode_utf8(&mut b).bytes() {
+                out.push_str(&format!("%{byte:02X}"));
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// [`encode_path`] undone (None if an escape is malformed).
+fn decode_path(w: &str) -> Option<std::path::PathBuf> {
+    let mut bytes = Vec::new();
+    let mut it = w.bytes();
+    while let Some(b) = it.next() {
+        if b == b'%' {
+            let hex = [it.next()?, it.next()?];
+            bytes.push(u8::from_str_radix(std::str::from_utf8(&hex).ok()?, 16).ok()?);
+        } else {
+            bytes.push(b);
+        }
+    }
+    String::from_utf8(bytes).ok().map(std::path::PathBuf::from)
+}
 
 /// A file-type word (`ONE_FILE`) or a numeric code (`1`).
 fn file_type_token(tok: &str) -> Option<FileType> {
@@ -596,6 +630,7 @@ struct DemTail {
     /// The skin adapts (dem chose it); false if the user set it.
     skin_auto: bool,
     vtk_last: Option<u64>,
+    script: Option<crate::simulation::ScriptOrigin>,
     /// (seed, draws) of the random number generator.
     rng: Option<(u64, u64)>,
     lengths: AppendedLengths,
@@ -735,6 +770,13 @@ fn parse_dem_line(r: &Rec, tail: &mut DemTail) -> Result<()> {
     }
     tail.skin_auto = r.opt_u64("skinAuto")?.is_none_or(|v| v != 0);
     tail.vtk_last = r.opt_u64("vtkLastSavedTimeStep")?;
+    if let Some(it) = r.get("script") {
+        let word = it.vals.first().copied().unwrap_or("");
+        let path = decode_path(word).ok_or_else(|| r.err(format!("key 'script': cannot read the path {word:?}")))?;
+        let hash = r.get("scriptHash").and_then(|h| h.vals.first()).and_then(|h| u64::from_str_radix(h, 16).ok());
+        let hash = hash.ok_or_else(|| r.err("key 'script' needs 'scriptHash' and 16 hex digits after it"))?;
+        tail.script = Some(crate::simulation::ScriptOrigin { path, hash });
+    }
     if let Some(seed) = r.opt_u64("rngSeed")? {
         tail.rng = Some((seed, r.opt_u64("rngDraws")?.unwrap_or(0)));
     }
@@ -1173,6 +1215,7 @@ pub fn from_str(text: &str, source: &str) -> Result<Simulation> {
         sim.integrator = i;
     }
     sim.output.vtk_last_saved_step = tail.vtk_last;
+    sim.script = tail.script.clone();
     sim.output.lengths = tail.lengths;
     sim.rng = match (tail.rng, rng_lcg) {
         (Some((seed, draws)), _) => MercuryRng::replayed(seed, draws),
