@@ -15,7 +15,7 @@ use crate::simulation::Simulation;
 
 /// One rank's side of a decomposition. Every method marked collective must be called by every
 /// rank at the same point of the same step.
-pub trait Domain: Send {
+pub trait Domain: Send + Sync {
     /// Number of ranks.
     fn size(&self) -> usize;
     /// This rank (0 writes the files).
@@ -47,6 +47,9 @@ pub trait Domain: Send {
     /// The whole scene, on rank 0 (collective; `None` on the other ranks): every particle in the
     /// serial storage order, the contacts of the last evaluation, the walls' force sums.
     fn gather(&mut self, sim: &Simulation) -> Option<Simulation>;
+    /// Make `sim` the whole scene on every rank (collective), until the next force evaluation
+    /// cuts it again: what a script callback that reads or changes particles sees.
+    fn make_whole(&mut self, sim: &mut Simulation);
 }
 
 /// The optional domain of a [`Simulation`]. A copy of a simulation (for a background save, a
@@ -82,7 +85,11 @@ impl Simulation {
 
     /// Particles in the whole scene (this simulation's in a serial run).
     pub fn whole_len(&self) -> usize {
-        self.domain.0.as_ref().map_or(self.particles.len(), |d| d.whole_len())
+        match &self.domain.0 {
+            // a rank holding the whole scene (what a script added included)
+            Some(d) if !d.wants_redistribute() => d.whole_len(),
+            _ => self.particles.len(),
+        }
     }
 
     /// Whether `b` holds on any rank (`b` itself in a serial run; collective).
@@ -98,6 +105,13 @@ impl Simulation {
     /// Σ `x` over the ranks (collective).
     pub fn sum_over_ranks(&self, x: f64) -> f64 {
         self.domain.0.as_ref().map_or(x, |d| d.sum(x))
+    }
+
+    /// Hold the whole scene on every rank until the next force evaluation (collective; nothing
+    /// in a serial run): a script's access to the particles. Costs a gather of every particle
+    /// to every rank.
+    pub fn hold_whole(&mut self) {
+        self.with_domain(|d, s| d.make_whole(s));
     }
 
     /// Run `f` with the domain taken out of the simulation (it works on the simulation).

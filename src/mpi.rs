@@ -24,9 +24,14 @@
 //! alike, or the restart file was read by every rank) and steps all of it; the first force
 //! evaluation cuts it into bricks without a message.
 //!
-//! **Not decomposed:** `gear5` (its derivative history does not migrate) is refused; script
-//! callbacks run on every rank's part, which holds the walls, boundaries, species and time of
-//! the whole scene but only that rank's particles.
+//! **Scripts** run on every rank alike: the top level builds the same scene with the same random
+//! draws everywhere. A callback (`before_step`, `after_step`) runs on every rank's part, which
+//! holds the whole scene's time, walls, boundaries and species; its first access to a particle
+//! (or any change through `sim`) gathers the whole scene onto every rank
+//! ([`Domain::make_whole`], O(N) messages a rank), and the next force evaluation cuts it into
+//! bricks again. A callback that reads only the time and the walls costs no gather.
+//!
+//! **Not decomposed:** `gear5` (its derivative history does not migrate) is refused.
 
 use crate::boundary::MinImage;
 use crate::contact::History;
@@ -55,9 +60,6 @@ fn exchange(out: &[Vec<f64>], counts: Option<&[i32]>) -> Vec<Vec<f64>> {
     let w = world();
     let k = w.size() as usize;
     let send_counts: Vec<i32> = out.iter().map(|b| b.len() as i32).collect();
-    if std::env::var("DEM_MPI_TRACE").is_ok() {
-        eprintln!("rank {} exchange send {:?} known {:?}", w.rank(), send_counts, counts);
-    }
     let recv_counts = match counts {
         Some(c) => c.to_vec(),
         None => {
@@ -370,6 +372,8 @@ pub struct Decomposition {
     /// Step of the last cut into bricks, and whether it weighed the particles by their pairs.
     cut_step: u64,
     weighed: bool,
+    /// `DEM_MPI_TRACE` is set: each redistribution says what moved.
+    trace: bool,
 }
 
 impl Decomposition {
@@ -413,6 +417,7 @@ impl Decomposition {
             id_bound: sim.particles.index_of.len(),
             cut_step: 0,
             weighed: false,
+            trace: std::env::var_os("DEM_MPI_TRACE").is_some(),
         };
         sim.domain.0 = Some(Box::new(d));
         Ok(())
@@ -627,6 +632,13 @@ impl Domain for Decomposition {
     }
 
     fn reorder(&mut self, sim: &mut Simulation) {
+        if self.whole {
+            // every rank holds the scene in its serial order: sort it as the serial run does
+            if sim.particles.len() >= crate::pipeline::REORDER_MIN_PARTICLES {
+                sim.sort_by_cell();
+            }
+            return;
+        }
         if self.whole_len < crate::pipeline::REORDER_MIN_PARTICLES {
             return;
         }
@@ -660,8 +672,15 @@ impl Domain for Decomposition {
 
     fn redistribute(&mut self, sim: &mut Simulation) {
         let me = self.rank;
+        let n = sim.particles.len();
+        if self.whole {
+            // the scene held whole is in its serial storage order, whatever was added to it
+            self.ghost = vec![false; n];
+            self.key = (0..n as u64).collect();
+            self.dense = true;
+            self.block_keys = None;
+        }
         let p = &sim.particles;
-        let n = p.len();
         // the whole scene's radii, count and ids
         let (mut r_lo, mut r_hi) = (f64::INFINITY, 0.0f64);
         let mut count = 0u64;
@@ -790,6 +809,16 @@ impl Domain for Decomposition {
             }
             walls.extend(wall_part.chunks_exact(WALL_WORDS).map(get_wall));
         }
+        if self.trace {
+            let arrived = got.iter().map(|b| Message::sections(b)[0].len() / PARTICLE_WORDS).sum::<usize>();
+            let owned_before = self.owned().count();
+            eprintln!(
+                "dem mpi: step {} rank {me}: owned {owned_before} -> {}, arrived {arrived} (owned and ghosts), kept {}",
+                sim.steps,
+                records.iter().filter(|(r, g)| !g && bricks.owner(&r.pos()) == me).count(),
+                keep.len()
+            );
+        }
         records.sort_unstable_by_key(|(r, _)| r.key());
         let ghost: Vec<bool> = records.iter().map(|(_, g)| *g).collect();
         let recs: Vec<Record> = records.iter().map(|(r, _)| Record(r.0)).collect();
@@ -847,6 +876,31 @@ impl Domain for Decomposition {
         if self.whole {
             return (self.rank == 0).then(|| sim.clone());
         }
+        self.assemble(sim, false)
+    }
+
+    fn make_whole(&mut self, sim: &mut Simulation) {
+        if self.whole {
+            return;
+        }
+        let mut whole = self.assemble(sim, true).expect("every rank assembles the scene");
+        whole.radius_whole = None;
+        *sim = whole;
+        let n = sim.particles.len();
+        self.whole = true;
+        self.ghost = vec![false; n];
+        self.key = (0..n as u64).collect();
+        self.dense = true;
+        self.block_keys = None;
+    }
+}
+
+impl Decomposition {
+    /// The whole scene from every rank's own particles and contacts, on rank 0 (or on every
+    /// rank with `all`): in the serial storage order, with the contacts of the last evaluation
+    /// as the serial evaluation left them (the touching pairs only) and the walls' force sums.
+    /// Its neighbour list is no list to step with: the next evaluation rebuilds it.
+    fn assemble(&mut self, sim: &Simulation, all: bool) -> Option<Simulation> {
         let p = &sim.particles;
         let c = &sim.contacts;
         let mut m = Message::default();
@@ -875,9 +929,13 @@ impl Domain for Decomposition {
         let mut packed = m.pack();
         packed.extend(pairs);
         let mut out = vec![Vec::new(); self.size];
-        out[0] = packed;
+        if all {
+            out.fill(packed);
+        } else {
+            out[0] = packed;
+        }
         let got = exchange(&out, None);
-        if self.rank != 0 {
+        if self.rank != 0 && !all {
             return None;
         }
         // the whole scene in the serial order, its contacts as the serial evaluation left them

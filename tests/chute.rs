@@ -70,7 +70,7 @@ fn chute_is_bit_identical_at_one_and_two_threads() {
     let run = |threads: usize| common::run_on_threads(start.clone(), threads, 1500);
     let (a, b) = (run(1), run(2));
     assert_eq!(a.contacts.model.to_string(), "friction+rotation+periodic");
-    assert!(a.contacts.neighbors.block < 2500, "one force block only");
+    assert!(a.contacts.neighbors.block_start.len() > 2, "more than one force block");
     let fixed = (0..a.particles.len()).filter(|&i| a.particles.is_fixed(i)).count();
     assert!(fixed > 40, "the base: {fixed} fixed particles");
     // a dense frictional state: many contacts, springs loaded, particles spinning

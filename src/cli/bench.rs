@@ -49,6 +49,10 @@ pub struct BenchArgs {
     /// its settings) [default: dem-bench-cache in the temporary directory]
     #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
+    /// MPI ranks (`mpirun -np N` of a build with the `mpi` feature; default 1: no mpirun).
+    /// Several (`1,2`) run like several thread counts; each rank runs `--threads` threads
+    #[arg(long, value_name = "N[,N...]", value_delimiter = ',')]
+    pub ranks: Vec<usize>,
     /// Run one scene in this process and print its result line (used by the parent)
     #[arg(long, hide = true)]
     pub child: bool,
@@ -60,7 +64,10 @@ pub struct BenchResult {
     pub scene: String,
     /// Particles that move (fixed ones are not counted).
     pub particles: usize,
+    /// Threads per rank.
     pub threads: usize,
+    /// MPI ranks (1 without MPI).
+    pub ranks: usize,
     pub steps: u64,
     pub seconds: f64,
     /// Contacts per moving particle at the end (coordination): a pair of moving particles counts
@@ -92,13 +99,20 @@ impl BenchResult {
         self.particles as f64 * self.steps as f64 / self.seconds
     }
 
+    /// `2 threads`, or `2 ranks x 1 thread` under MPI.
+    fn layout(&self) -> String {
+        let threads = if self.threads == 1 { "1 thread".to_string() } else { format!("{} threads", self.threads) };
+        if self.ranks > 1 { format!("{} ranks x {threads}", self.ranks) } else { threads }
+    }
+
     fn line(&self) -> String {
         format!(
-            "RESULT scene={} particles={} threads={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} erot={} zmean={} \
+            "RESULT scene={} particles={} threads={} ranks={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} erot={} zmean={} \
              model={} full_over_minimal={} identical={} difference={}",
             self.scene,
             self.particles,
             self.threads,
+            self.ranks,
             self.steps,
             self.seconds,
             self.contacts_per_particle,
@@ -125,6 +139,7 @@ impl BenchResult {
                 "scene" => r.scene = v.to_string(),
                 "particles" => r.particles = v.parse().ok()?,
                 "threads" => r.threads = v.parse().ok()?,
+                "ranks" => r.ranks = v.parse().ok()?,
                 "steps" => r.steps = v.parse().ok()?,
                 "seconds" => r.seconds = v.parse().ok()?,
                 "contacts" => r.contacts_per_particle = v.parse().ok()?,
@@ -161,7 +176,14 @@ fn memory(key: &str) -> u64 {
 
 /// Run one scene here and measure it; then, unless `model_steps` is 0, time that many steps of
 /// the final state with the minimal and with the full model.
-pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path) -> Result<BenchResult, String> {
+/// Under `mpirun` (the `mpi` feature) the scene is decomposed over the ranks and rank 0 measures
+/// the gathered result (its peak memory is its own); the other ranks return `None`.
+pub fn run_scene(
+    scene: &str,
+    steps: Option<u64>,
+    model_steps: u64,
+    cache: &Path,
+) -> Result<Option<BenchResult>, String> {
     let baseline = memory("VmRSS:");
     let out = std::env::temp_dir().join(format!("dem-bench-{}-{scene}", std::process::id()));
     let (file, source, overrides, with_output) = if let Some(n) = scene.strip_prefix("settle-") {
@@ -196,16 +218,30 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path
             developed(&mut host, &file, &source, &overrides, develop, cache)?;
         }
         let sim = host.simulation().clone();
+        #[cfg(feature = "mpi")]
+        if crate::mpi::Decomposition::launched() {
+            crate::mpi::Decomposition::attach(&mut sim.borrow_mut()).map_err(|e| e.to_string())?;
+        }
         let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
         sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
         let mut ctl = RunControl { max_steps: steps, ..Default::default() };
         // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
         let summary = run(&sim, &mut writer, &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
-        let s = sim.borrow();
+        let mut local = sim.borrow_mut();
+        let ranks = local.domain.0.as_ref().map_or(1, |d| d.size());
+        // a decomposed scene is measured whole, on rank 0
+        let mut gathered = None;
+        if local.is_decomposed() {
+            local.with_domain(|d, s| gathered = d.gather(s));
+            if gathered.is_none() {
+                return Ok(None);
+            }
+        }
+        let s: &crate::simulation::Simulation = gathered.as_ref().unwrap_or(&local);
         // before the comparison, which holds two more copies of the scene
         let peak = memory("VmHWM:");
         let model = if model_steps > 0 {
-            Some(study::model::compare(&s, model_steps).map_err(|e| e.to_string())?)
+            Some(study::model::compare(s, model_steps).map_err(|e| e.to_string())?)
         } else {
             None
         };
@@ -224,10 +260,11 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path
             })
             .sum();
         let zmean = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.pos[i].z).sum::<f64>() / movers.max(1) as f64;
-        Ok(BenchResult {
+        Ok(Some(BenchResult {
             scene: scene.to_string(),
             particles: movers,
             threads: rayon::current_num_threads(),
+            ranks,
             steps: summary.steps,
             seconds: summary.wall_seconds,
             contacts_per_particle: ends as f64 / movers.max(1) as f64,
@@ -242,7 +279,7 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path
             full_over_minimal: model.as_ref().map_or(0.0, |m| m.speedup()),
             model_identical: model.as_ref().is_some_and(|m| m.identical),
             model_difference: model.as_ref().map_or(0.0, |m| m.max_position_difference),
-        })
+        }))
     })();
     let _ = std::fs::remove_dir_all(&out);
     result
@@ -295,9 +332,17 @@ fn cache_dir(args: &BenchArgs) -> PathBuf {
 
 /// Run each scene in a child process (so peak memory is per scene), on `threads` threads (all
 /// cores if `None`).
-fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<BenchResult, String> {
+fn run_child(scene: &str, threads: Option<usize>, ranks: usize, args: &BenchArgs) -> Result<BenchResult, String> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the dem executable: {e}"))?;
-    let mut cmd = Command::new(exe);
+    let mut cmd = if ranks > 1 {
+        // as root too, and more ranks than cores if asked
+        let mut c = Command::new("mpirun");
+        c.args(["--oversubscribe", "-np", &ranks.to_string()]).arg(exe);
+        c.env("OMPI_ALLOW_RUN_AS_ROOT", "1").env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+        c
+    } else {
+        Command::new(exe)
+    };
     cmd.args(["bench", "--child", scene]);
     if let Some(t) = threads {
         cmd.args(["--threads", &t.to_string()]);
@@ -319,10 +364,11 @@ fn run_child(scene: &str, threads: Option<usize>, args: &BenchArgs) -> Result<Be
 /// The table of results.
 pub fn table(results: &[BenchResult]) -> String {
     let mut s = format!(
-        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9}\n",
+        "{:<14} {:>9} {:>7} {:>5} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9}\n",
         "scene",
         "particles",
         "threads",
+        "ranks",
         "steps",
         "wall s",
         "M ps/s",
@@ -338,10 +384,11 @@ pub fn table(results: &[BenchResult]) -> String {
         let n = r.particles.max(1) as f64;
         let above = r.peak_bytes.saturating_sub(r.baseline_bytes);
         s.push_str(&format!(
-            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9}\n",
+            "{:<14} {:>9} {:>7} {:>5} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9}\n",
             r.scene,
             r.particles,
             r.threads,
+            r.ranks.max(1),
             r.steps,
             r.seconds,
             r.particle_steps_per_second() / 1e6,
@@ -390,10 +437,11 @@ fn bench(args: &BenchArgs) -> i32 {
             return 2;
         };
         return match run_scene(scene, args.steps, args.model_steps, &cache_dir(args)) {
-            Ok(r) => {
+            Ok(Some(r)) => {
                 println!("{}", r.line());
                 0
             }
+            Ok(None) => 0,
             Err(e) => {
                 eprintln!("{e}");
                 1
@@ -405,8 +453,16 @@ fn bench(args: &BenchArgs) -> i32 {
     } else {
         args.scenes.clone()
     };
-    let counts: Vec<Option<usize>> =
+    let threads: Vec<Option<usize>> =
         if args.threads.is_empty() { vec![None] } else { args.threads.iter().map(|&t| Some(t)).collect() };
+    let ranks: Vec<usize> = if args.ranks.is_empty() { vec![1] } else { args.ranks.clone() };
+    if ranks.contains(&0) {
+        eprintln!("--ranks must be at least 1");
+        return 2;
+    }
+    // every (threads, ranks) configuration, ranks varying fastest
+    let counts: Vec<(Option<usize>, usize)> =
+        threads.iter().flat_map(|&t| ranks.iter().map(move |&r| (t, r))).collect();
     let mut results = Vec::new();
     let mut spreads = Vec::new();
     let mut speedups = Vec::new();
@@ -421,12 +477,12 @@ fn bench(args: &BenchArgs) -> i32 {
         // runs[k]: the runs on counts[k] threads, one a round
         let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); counts.len()];
         'rounds: for _ in 0..args.repeat.max(1) {
-            for (k, &threads) in counts.iter().enumerate() {
-                match run_child(scene, threads, args) {
+            for (k, &(threads, ranks)) in counts.iter().enumerate() {
+                match run_child(scene, threads, ranks, args) {
                     Ok(r) => {
                         eprintln!(
-                            "  {} threads: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.6e} J (rotational {:.6e} J), mean z {:.6e} m",
-                            r.threads,
+                            "  {}: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.6e} J (rotational {:.6e} J), mean z {:.6e} m",
+                            r.layout(),
                             r.seconds,
                             r.particle_steps_per_second() / 1e6,
                             r.kinetic_energy,
@@ -450,11 +506,8 @@ fn bench(args: &BenchArgs) -> i32 {
                 .map(|(r, base)| r.particle_steps_per_second() / base.particle_steps_per_second())
                 .collect();
             if let Some((m, lo, hi)) = median(&mut ratios) {
-                let (t, t0) = (runs[k][0].threads, runs[0][0].threads);
-                speedups.push(format!(
-                    "  {scene}: {t} threads {m:.2}x {t0} ({lo:.2}–{hi:.2} over {} rounds)",
-                    ratios.len()
-                ));
+                let (t, t0) = (runs[k][0].layout(), runs[0][0].layout());
+                speedups.push(format!("  {scene}: {t} {m:.2}x {t0} ({lo:.2}–{hi:.2} over {} rounds)", ratios.len()));
             }
         }
         for scene_runs in runs {
@@ -462,8 +515,8 @@ fn bench(args: &BenchArgs) -> i32 {
             if let Some((median, lo, hi)) = median_run(scene_runs) {
                 if count > 1 {
                     spreads.push(format!(
-                        "  {scene}, {} threads: {:.2}–{:.2} M particle-steps/s over {count} runs",
-                        median.threads,
+                        "  {scene}, {}: {:.2}–{:.2} M particle-steps/s over {count} runs",
+                        median.layout(),
                         lo / 1e6,
                         hi / 1e6
                     ));
@@ -525,6 +578,7 @@ mod tests {
             scene: "settle-1000".into(),
             particles: 1000,
             threads: 2,
+            ranks: 1,
             steps: 10000,
             seconds: 0.25,
             contacts_per_particle: 1.18,

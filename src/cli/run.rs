@@ -241,6 +241,9 @@ fn script_of(args: &RunArgs) -> Result<PathBuf, Failure> {
 }
 
 fn execute(args: &RunArgs) -> Result<(), Failure> {
+    if !reports() {
+        crate::script::silence_prints();
+    }
     let script = script_of(args)?;
     let mut host = load(&script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
     let out = host.out_dir();

@@ -1744,7 +1744,8 @@ hGrid method TOPDOWN distribution EXPONENTIAL cellOverSizeRatio 1 numberOfBucket
         assert!(lines[hgrid].contains(" cellSizes 0.01 "));
         assert_eq!(
             lines[hgrid + 1],
-            "dem version 1 integrator velocity_verlet forcesValid 1 verletSkin 0.001 skinAuto 1 vtkLastSavedTimeStep 100 rngSeed 0 rngDraws 1000"
+            // the automatic skin is not state: 0, chosen again by the run that continues
+            "dem version 1 integrator velocity_verlet forcesValid 1 verletSkin 0 skinAuto 1 vtkLastSavedTimeStep 100 rngSeed 0 rngDraws 1000"
         );
         assert!(lines[hgrid + 2].starts_with("demWall id 0 normal -0.09656090991705353 "));
         assert_eq!(lines[hgrid + 3], "demWall id 1 faceNormals 6 1 0 0 -1 -0 -0 0 1 0 -0 -1 -0 0 0 1 -0 -0 -1");

@@ -870,7 +870,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
     );
     e.register_get("time", |s: &mut SimRef| s.read(|s| s.time));
     e.register_get("steps", |s: &mut SimRef| s.read(|s| s.steps as INT));
-    e.register_get("num_particles", |s: &mut SimRef| s.read(|s| s.particles.len() as INT));
+    e.register_get("num_particles", |s: &mut SimRef| s.read(|s| s.whole_len() as INT));
     e.register_get("num_walls", |s: &mut SimRef| s.read(|s| s.walls.len() as INT));
     e.register_get("num_species", |s: &mut SimRef| s.read(|s| s.species.len() as INT));
     e.register_set("save_count", |s: &mut SimRef, n: INT| -> RResult<()> {
@@ -1129,7 +1129,7 @@ fn sim_text(s: &SimRef) -> String {
             s.time,
             s.time_max,
             s.time_step,
-            s.particles.len(),
+            s.whole_len(),
             s.walls.len(),
             s.species.len()
         )

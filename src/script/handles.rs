@@ -169,7 +169,20 @@ impl SimRef {
     /// them, or to the end of the script call ([`SimRef::refresh_masses`]).
     pub fn read_particles<R>(&self, f: impl FnOnce(&Simulation) -> R) -> RResult<R> {
         self.refresh_masses()?;
+        self.hold_whole()?;
         self.read(f)
+    }
+
+    /// On a rank of a decomposed run, gather the whole scene first ([`Simulation::hold_whole`]):
+    /// every rank runs the same script, so every rank gets here at the same call.
+    fn hold_whole(&self) -> RResult<()> {
+        if self.read(Simulation::is_decomposed)? {
+            match self.0.try_borrow_mut() {
+                Ok(mut s) => s.hold_whole(),
+                Err(_) => return err("the simulation is busy (it cannot be used from inside this call)"),
+            }
+        }
+        Ok(())
     }
 
     /// At the end of a script call (the top level, a callback, a line typed in the REPL): no
@@ -195,6 +208,7 @@ impl SimRef {
     /// Change the simulation (or read what needs its contacts: a deferred evaluation's are
     /// recorded first, before anything can move).
     pub fn write<R>(&self, f: impl FnOnce(&mut Simulation) -> RResult<R>) -> RResult<R> {
+        self.hold_whole()?;
         match self.0.try_borrow_mut() {
             Ok(mut s) => {
                 s.record_contacts();
@@ -384,7 +398,7 @@ impl Items for AllParticles {
     const ONE: &'static str = "particle";
     const MANY: &'static str = "particles";
     fn count(sim: &Simulation) -> usize {
-        sim.particles.len()
+        sim.whole_len()
     }
     fn item(sim: &SimRef, i: usize) -> ParticleRef {
         ParticleRef::Live(sim.clone(), i)

@@ -109,12 +109,24 @@ pub fn ignore_closed_stdout() {
 
 /// Print a line of the script's output on stdout (see [`ignore_closed_stdout`]).
 pub fn print_line(s: &str) {
+    if SILENT.load(std::sync::atomic::Ordering::Relaxed) {
+        return;
+    }
     if IGNORE_CLOSED_STDOUT.load(std::sync::atomic::Ordering::Relaxed) {
         use std::io::Write;
         let _ = writeln!(std::io::stdout(), "{s}");
     } else {
         println!("{s}");
     }
+}
+
+/// Scripts' `print` and `log` write nothing (the ranks of a decomposed run but rank 0, which run
+/// the same script).
+static SILENT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Silence the scripts' `print` and `log` in this process ([`SILENT`]).
+pub fn silence_prints() {
+    SILENT.store(true, std::sync::atomic::Ordering::Relaxed);
 }
 
 /// `import` of files: only `.rhai` files in the script's directory and below (relative paths
