@@ -54,20 +54,14 @@ fn offsets(counts: &[i32]) -> Vec<i32> {
     counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect()
 }
 
-/// Send `out[d]` to rank d; the buffers every rank sent here, by rank (`counts`: their
-/// lengths if known, else exchanged first).
-fn exchange(out: &[Vec<f64>], counts: Option<&[i32]>) -> Vec<Vec<f64>> {
+/// Send `out[d]` to rank d; the buffers every rank sent here, by rank (their lengths are
+/// exchanged first: a collective over all ranks).
+fn exchange(out: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let w = world();
     let k = w.size() as usize;
     let send_counts: Vec<i32> = out.iter().map(|b| b.len() as i32).collect();
-    let recv_counts = match counts {
-        Some(c) => c.to_vec(),
-        None => {
-            let mut c = vec![0i32; k];
-            w.all_to_all_into(&send_counts[..], &mut c[..]);
-            c
-        }
-    };
+    let mut recv_counts = vec![0i32; k];
+    w.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
     let flat = out.concat();
     let mut got = vec![0.0f64; recv_counts.iter().map(|&c| c as usize).sum()];
     {
@@ -85,6 +79,36 @@ fn exchange(out: &[Vec<f64>], counts: Option<&[i32]>) -> Vec<Vec<f64>> {
             part
         })
         .collect()
+}
+
+/// Send `out[d]` to each rank d whose buffer is not empty, and receive `counts[s]` words from
+/// each rank s with a count: point to point, so a step's messages go to the neighbouring bricks
+/// only (their number, not the number of ranks, sets the cost).
+fn exchange_with_neighbours(out: &[Vec<f64>], counts: &[usize]) -> Vec<Vec<f64>> {
+    use mpi::point_to_point::{Destination, Source};
+    let w = world();
+    let mut got: Vec<Vec<f64>> = counts.iter().map(|&c| vec![0.0; c]).collect();
+    mpi::request::scope(|scope| {
+        let receives: Vec<_> = got
+            .iter_mut()
+            .enumerate()
+            .filter(|(_, b)| !b.is_empty())
+            .map(|(r, b)| w.process_at_rank(r as i32).immediate_receive_into(scope, &mut b[..]))
+            .collect();
+        let sends: Vec<_> = out
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| !b.is_empty())
+            .map(|(r, b)| w.process_at_rank(r as i32).immediate_send(scope, &b[..]))
+            .collect();
+        for r in receives {
+            r.wait();
+        }
+        for s in sends {
+            s.wait();
+        }
+    });
+    got
 }
 
 /// A u64 carried in an f64 message word (its bits).
@@ -327,8 +351,10 @@ fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
 
 /// Most coordinates per axis a rank contributes to the cut quantiles.
 const CUT_SAMPLES: usize = 1 << 14;
-/// The work of a particle's own passes in units of a candidate pair's.
+/// The work of a particle's own passes, and of a touching pair, in units of a candidate pair's
+/// (estimates: ~20 instructions a candidate, ~150 a frictional contact).
 const PARTICLE_WORK: f64 = 2.0;
+const CONTACT_WORK: f64 = 6.0;
 /// The bricks are cut again when a rank's work exceeds the mean by this factor ...
 const REBALANCE: f64 = 1.1;
 /// ... at most once in this many steps.
@@ -508,7 +534,7 @@ impl Decomposition {
     /// Every rank's `mine`, concatenated in rank order, on every rank.
     fn gather_all(&self, mine: &[f64]) -> Vec<f64> {
         let out: Vec<Vec<f64>> = (0..self.size).map(|_| mine.to_vec()).collect();
-        exchange(&out, None).concat()
+        exchange(&out).concat()
     }
 
     /// The first keys of the whole scene's force blocks after the first.
@@ -615,8 +641,8 @@ impl Domain for Decomposition {
                 b
             })
             .collect();
-        let counts: Vec<i32> = self.recv.iter().map(|r| (r.len() * self.update_words) as i32).collect();
-        let got = exchange(&out, Some(&counts));
+        let counts: Vec<usize> = self.recv.iter().map(|r| r.len() * self.update_words).collect();
+        let got = exchange_with_neighbours(&out, &counts);
         for (slots, b) in self.recv.iter().zip(&got) {
             for (&i, w) in slots.iter().zip(b.chunks_exact(self.update_words)) {
                 let i = i as usize;
@@ -696,12 +722,15 @@ impl Domain for Decomposition {
         sim.adapt_skin();
         let skin = sim.contacts.neighbors.skin;
         let margin = (2.0 * sim.radius_range().1 + skin) * (1.0 + 1e-9);
-        // the work of a particle: its pass, and its share of the candidate pairs' pass
+        // the work of a particle: its pass, and its share of the candidate pairs' pass (a
+        // touching pair costs more: its force, with friction its springs and torques)
         let mut weight = vec![PARTICLE_WORK; n];
-        for pr in &sim.contacts.neighbors.pairs {
+        let c = &sim.contacts;
+        for (k, pr) in c.neighbors.pairs.iter().enumerate() {
+            let work = if c.pair_touch.get(k).copied().unwrap_or(false) { CONTACT_WORK } else { 1.0 };
             for i in pr {
                 if let Some(w) = weight.get_mut(*i as usize) {
-                    *w += 0.5;
+                    *w += 0.5 * work;
                 }
             }
         }
@@ -718,11 +747,11 @@ impl Domain for Decomposition {
         };
         if rebalance {
             self.bricks = Some(self.cut(sim, &weight));
-            self.weighed = !sim.contacts.neighbors.pairs.is_empty();
+            // every rank decides alike
+            self.weighed = self.any(!sim.contacts.neighbors.pairs.is_empty());
             self.cut_step = sim.steps;
         }
         let bricks = self.bricks.clone().expect("cut above");
-        let mut pending = std::mem::take(&mut sim.contacts.pending_pair_history);
         let p = &sim.particles;
         let c = &sim.contacts;
 
@@ -751,6 +780,7 @@ impl Domain for Decomposition {
         }
         // the springs of the touching pairs: kept here by ids, and sent with a particle that
         // changes owner
+        let mut springs: Vec<(u32, u32, History)> = Vec::new();
         if c.model.friction {
             for (k, pr) in c.neighbors.pairs.iter().enumerate() {
                 let (a, b) = (pr[0] as usize, pr[1] as usize);
@@ -764,7 +794,7 @@ impl Domain for Decomposition {
                 }
                 let Some(h) = c.pair_hist.get(k) else { continue };
                 let ids = (p.id[a], p.id[b]);
-                pending.entry(ids).or_insert(h);
+                springs.push((ids.0, ids.1, h));
                 if !self.whole {
                     for o in [oa, ob] {
                         if o != usize::MAX && o != me {
@@ -786,8 +816,7 @@ impl Domain for Decomposition {
                 put_wall(&mut out[owner_of[i]].walls, p.id[i], wc);
             }
         }
-        let got =
-            if self.whole { Vec::new() } else { exchange(&out.iter().map(Message::pack).collect::<Vec<_>>(), None) };
+        let got = if self.whole { Vec::new() } else { exchange(&out.iter().map(Message::pack).collect::<Vec<_>>()) };
 
         // the new local set, in key order
         let mut mine: Vec<f64> = Vec::with_capacity(keep.len() * PARTICLE_WORDS);
@@ -797,15 +826,15 @@ impl Domain for Decomposition {
         let mut records: Vec<(Record, bool)> =
             mine.chunks_exact(PARTICLE_WORDS).zip(&keep).map(|(w, &(_, g))| (Record(w), g)).collect();
         for b in &got {
-            let [parts, springs, wall_part] = Message::sections(b);
+            let [parts, spring_part, wall_part] = Message::sections(b);
             for w in parts.chunks_exact(PARTICLE_WORDS) {
                 let r = Record(w);
                 let ghost = bricks.owner(&r.pos()) != me;
                 records.push((r, ghost));
             }
-            for w in springs.chunks_exact(SPRING_WORDS) {
-                let (ids, h) = get_spring(w);
-                pending.insert(ids, h);
+            for w in spring_part.chunks_exact(SPRING_WORDS) {
+                let ((a, b), h) = get_spring(w);
+                springs.push((a, b, h));
             }
             walls.extend(wall_part.chunks_exact(WALL_WORDS).map(get_wall));
         }
@@ -864,12 +893,29 @@ impl Domain for Decomposition {
         c.pair_touch.clear();
         c.pair_hist.release();
         c.pair_torque.clear();
-        c.pending_pair_history = pending;
         c.neighbors.fixed_blocks = Some(starts);
         c.neighbors.uniform_allowances = true;
+        // the springs by the new storage indices, P < I (a pair whose order flipped in a memory
+        // reorder is seen from the other side: its springs point the other way), sorted
+        let mut carried: Vec<([u32; 2], History)> = springs
+            .into_iter()
+            .filter_map(|(a, b, h)| {
+                let (ia, ib) = (*q.index_of.get(a as usize)?, *q.index_of.get(b as usize)?);
+                if ia == u32::MAX || ib == u32::MAX {
+                    return None;
+                }
+                Some(if ia < ib {
+                    ([ia, ib], h)
+                } else {
+                    ([ib, ia], History { sliding: -h.sliding, rolling: -h.rolling, torsion: -h.torsion })
+                })
+            })
+            .collect();
+        carried.sort_unstable_by_key(|e| e.0);
+        carried.dedup_by_key(|e| e.0);
         sim.particles = q;
         let mi = MinImage::from_boundaries(&sim.boundaries);
-        sim.rebuild_lists(&mi);
+        sim.rebuild_lists_carrying(&mi, carried);
     }
 
     fn gather(&mut self, sim: &Simulation) -> Option<Simulation> {
@@ -934,7 +980,7 @@ impl Decomposition {
         } else {
             out[0] = packed;
         }
-        let got = exchange(&out, None);
+        let got = exchange(&out);
         if self.rank != 0 && !all {
             return None;
         }

@@ -9,6 +9,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// One MPI test at a time: each starts several ranks on a machine of few cores.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn dem() -> &'static str {
     env!("CARGO_BIN_EXE_dem")
 }
@@ -29,8 +36,10 @@ fn mpirun_with(k: usize, args: &[&str], env: &[(&str, &str)]) -> Command {
     for (name, value) in env {
         c.args(["-x", name]).env(name, value);
     }
-    c.arg(dem()).args(args);
+    // one thread a rank, and ranks that wait give their core away (more ranks than cores)
+    c.arg(dem()).args(args).args(["--threads", "1"]);
     c.env("OMPI_ALLOW_RUN_AS_ROOT", "1").env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+    c.env("OMPI_MCA_mpi_yield_when_idle", "1");
     c
 }
 
@@ -81,6 +90,7 @@ fn decomposed_equals_serial(script: &str, ranks: &[usize], extra: &[&str]) {
 
 #[test]
 fn tutorials_on_two_and_three_ranks_write_the_serial_files() {
+    let _one = one_at_a_time();
     for t in [5, 6, 9, 11, 12] {
         decomposed_equals_serial(&format!("scripts/tutorial{t}.rhai"), &[2, 3], &[]);
     }
@@ -88,7 +98,8 @@ fn tutorials_on_two_and_three_ranks_write_the_serial_files() {
 
 #[test]
 fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the_serial_files() {
-    decomposed_equals_serial("tests/scenes/mpi_crossing.rhai", &[2, 3, 4], &["--threads", "1"]);
+    let _one = one_at_a_time();
+    decomposed_equals_serial("tests/scenes/mpi_crossing.rhai", &[2, 3, 4], &[]);
     // and its particles did change ranks, across the bricks' inner faces and the periodic one
     let dir = tempfile::tempdir().unwrap();
     let script = repo("tests/scenes/mpi_crossing.rhai");
@@ -105,6 +116,7 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
 /// and the files are the serial run's; a script's `log` prints once.
 #[test]
 fn callbacks_that_read_and_change_particles_see_the_whole_scene() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(repo("tests/scenes/mpi_crossing.rhai")).unwrap();
     let script = dir.path().join("callbacks.rhai");
@@ -126,10 +138,11 @@ fn after_step(sim) {
     std::fs::write(&script, format!("{base}\n{callbacks}")).unwrap();
     let script = script.to_str().unwrap();
     let (s, m) = (dir.path().join("serial"), dir.path().join("np3"));
-    let run = |out: &Path| ["run", script, "--out", out.to_str().unwrap(), "-q", "--set", "steps=4000"];
-    let serial_out = serial(&run(&s)).output().unwrap();
+    let (s_out, m_out) = (s.to_str().unwrap(), m.to_str().unwrap());
+    let args = |out| vec!["run", script, "-q", "--set", "steps=4000", "--out", out];
+    let serial_out = serial(&args(s_out)).output().unwrap();
     assert!(serial_out.status.success());
-    let out = mpirun(3, &run(&m)).output().unwrap();
+    let out = mpirun(3, &args(m_out)).output().unwrap();
     assert!(out.status.success());
     same_files(&s, &m);
     let lines = |t: &[u8]| String::from_utf8_lossy(t).lines().filter(|l| l.starts_with("mean height")).count();
@@ -141,15 +154,16 @@ fn after_step(sim) {
 /// restart file's state on `k` ranks: the files of the uninterrupted serial run.
 #[test]
 fn a_restart_written_on_three_ranks_continues_on_two_and_on_one_as_the_uninterrupted_run() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let script = repo("tests/scenes/mpi_crossing.rhai");
     let script = script.to_str().unwrap();
-    let long = ["--set", "steps=60000", "--threads", "1"];
+    let long = ["--set", "steps=60000"];
     let s = dir.path().join("serial");
     ok(serial(&[&["run", script, "-q", "--out", s.to_str().unwrap()], &long[..]].concat()));
     let m = dir.path().join("np3");
     let mut run = mpirun(3, &[&["run", script, "-q", "--out", m.to_str().unwrap()], &long[..]].concat());
-    let mut child = run.stderr(Stdio::piped()).spawn().unwrap();
+    let child = run.stderr(Stdio::piped()).spawn().unwrap();
     // stop it once it is under way (its first save of the restart file is on disk)
     let t0 = Instant::now();
     while !m.join("crossing.restart").exists() {
@@ -171,7 +185,7 @@ fn a_restart_written_on_three_ranks_continues_on_two_and_on_one_as_the_uninterru
         }
         let r = d.join("crossing.restart");
         // the restart file names its script: none given
-        let args = ["run", "--restart", r.to_str().unwrap(), "-q", "--out", d.to_str().unwrap(), "--threads", "1"];
+        let args = ["run", "--restart", r.to_str().unwrap(), "-q", "--out", d.to_str().unwrap()];
         ok(if k == 1 { serial(&args) } else { mpirun(k, &args) });
         same_files(&s, &d);
     }
@@ -179,6 +193,7 @@ fn a_restart_written_on_three_ranks_continues_on_two_and_on_one_as_the_uninterru
 
 #[test]
 fn a_killed_rank_ends_the_run_within_seconds() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let script = repo("tests/scenes/mpi_crossing.rhai");
     let out = dir.path().join("killed");

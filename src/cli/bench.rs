@@ -99,9 +99,9 @@ impl BenchResult {
         self.particles as f64 * self.steps as f64 / self.seconds
     }
 
-    /// `2 threads`, or `2 ranks x 1 thread` under MPI.
+    /// `2 threads`, or `2 ranks x 1 threads` under MPI.
     fn layout(&self) -> String {
-        let threads = if self.threads == 1 { "1 thread".to_string() } else { format!("{} threads", self.threads) };
+        let threads = format!("{} threads", self.threads);
         if self.ranks > 1 { format!("{} ranks x {threads}", self.ranks) } else { threads }
     }
 
@@ -364,11 +364,10 @@ fn run_child(scene: &str, threads: Option<usize>, ranks: usize, args: &BenchArgs
 /// The table of results.
 pub fn table(results: &[BenchResult]) -> String {
     let mut s = format!(
-        "{:<14} {:>9} {:>7} {:>5} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9}\n",
+        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9} {:>5}\n",
         "scene",
         "particles",
         "threads",
-        "ranks",
         "steps",
         "wall s",
         "M ps/s",
@@ -378,17 +377,17 @@ pub fn table(results: &[BenchResult]) -> String {
         "B/particle",
         "pairs/p",
         "w/o pairs",
-        "full/min"
+        "full/min",
+        "ranks"
     );
     for r in results {
         let n = r.particles.max(1) as f64;
         let above = r.peak_bytes.saturating_sub(r.baseline_bytes);
         s.push_str(&format!(
-            "{:<14} {:>9} {:>7} {:>5} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9}\n",
+            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9} {:>5}\n",
             r.scene,
             r.particles,
             r.threads,
-            r.ranks.max(1),
             r.steps,
             r.seconds,
             r.particle_steps_per_second() / 1e6,
@@ -398,7 +397,8 @@ pub fn table(results: &[BenchResult]) -> String {
             above as f64 / n,
             r.pairs as f64 / n,
             above.saturating_sub(r.pair_bytes) as f64 / n,
-            model_cell(r)
+            model_cell(r),
+            r.ranks.max(1)
         ));
     }
     let models: Vec<String> = results
@@ -425,6 +425,9 @@ fn model_cell(r: &BenchResult) -> String {
 }
 
 pub fn main(args: BenchArgs) -> i32 {
+    // a child under mpirun is one rank of the scene
+    #[cfg(feature = "mpi")]
+    let _universe = if args.child { crate::mpi::start() } else { None };
     // a child runs on its one thread count; the parent only waits
     let pool = if args.child { args.threads.first().copied() } else { None };
     super::run::exit_code_in_pool(pool, || bench(&args))
@@ -444,6 +447,11 @@ fn bench(args: &BenchArgs) -> i32 {
             Ok(None) => 0,
             Err(e) => {
                 eprintln!("{e}");
+                // the other ranks may wait for this one
+                #[cfg(feature = "mpi")]
+                if crate::mpi::Decomposition::launched() {
+                    crate::mpi::Decomposition::abort(1);
+                }
                 1
             }
         };

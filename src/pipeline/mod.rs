@@ -480,24 +480,32 @@ impl Simulation {
 
     /// [`Simulation::rebuild_neighbors`] with the skin as it is.
     pub(crate) fn rebuild_lists(&mut self, mi: &MinImage) {
-        let c = &mut self.contacts;
-        let p = &self.particles;
+        let c = &self.contacts;
+        let n = self.particles.len();
         // carry the springs of open contacts to the new list: from the old list by storage
         // indices (both lists are sorted by (P, I), and indices stay put between builds: a
         // merge, no hashing), and by particle ids from `pending_pair_history` (a restart file, a
         // memory reorder)
-        let pending: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
         let mut carried: Vec<([u32; 2], History)> = Vec::new();
         if c.model.friction {
             for (k, pr) in c.neighbors.pairs.iter().enumerate() {
                 if c.pair_touch.get(k).copied().unwrap_or(false)
-                    && (pr[1] as usize) < p.len()
+                    && (pr[1] as usize) < n
                     && let Some(h) = c.pair_hist.get(k)
                 {
                     carried.push((*pr, h));
                 }
             }
         }
+        self.rebuild_lists_carrying(mi, carried);
+    }
+
+    /// Rebuild the lists, the springs of the new list's pairs taken from `carried` (pairs of
+    /// storage indices P < I, sorted) and from `pending_pair_history` (by ids).
+    pub(crate) fn rebuild_lists_carrying(&mut self, mi: &MinImage, carried: Vec<([u32; 2], History)>) {
+        let c = &mut self.contacts;
+        let p = &self.particles;
+        let pending: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
         let parallel = self.parallel.over_particles(p.len());
         c.neighbors.build(p, &self.boundaries, mi, parallel);
         // a particle moves less than its allowance h_i before the next build, so a static wall
