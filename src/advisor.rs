@@ -24,6 +24,7 @@ use crate::integrator::Integrator;
 use crate::math::Vec3;
 use crate::simulation::{Model, Simulation};
 use crate::species::{ContactParams, collision_mass};
+use crate::study::accuracy;
 use crate::timestep::{Collision, tc_min};
 use std::fmt::Write;
 
@@ -145,6 +146,8 @@ pub struct Advice {
     /// Smallest collision time and the index of its contact type.
     pub tc_min: Option<(f64, usize)>,
     pub limit: Option<Limit>,
+    /// The time step `sim.accuracy` chose, when it is set and could be met.
+    pub accuracy: Option<accuracy::Choice>,
     pub model: ModelReport,
 }
 
@@ -198,16 +201,38 @@ pub fn mass_case(sim: &Simulation, law: &ContactParams, m1: f64, m2: f64) -> Mas
 
 /// Evaluate every contact type of the scene and the model.
 pub fn advise(sim: &Simulation) -> Advice {
-    let contacts: Vec<ContactType> = sim
-        .collisions()
+    let contacts = contact_types(sim);
+    let tc_min = tc_min(contacts.iter().map(|c| &c.collision));
+    let limit = stability_limit(&contacts);
+    let accuracy = if sim.time_step_auto { sim.accuracy.and_then(|a| accuracy::choose(sim, a).ok()) } else { None };
+    let time_step = match (&accuracy, sim.time_step_auto) {
+        (Some(c), _) => c.dt,
+        (None, true) if sim.accuracy.is_none() => tc_min.map_or(0.0, |(t, _)| t / 50.0),
+        (None, true) => 0.0,
+        (None, false) => sim.time_step,
+    };
+    Advice { integrator: sim.integrator, time_step, contacts, tc_min, limit, accuracy, model: model_report(sim) }
+}
+
+/// The largest stable dt of the scene's stiffest contact for its integrator (s), if it has one.
+pub fn stable_dt(sim: &Simulation) -> Option<f64> {
+    stability_limit(&contact_types(sim)).map(|l| l.dt)
+}
+
+/// Every contact type of the scene, evaluated at its smallest and largest masses.
+fn contact_types(sim: &Simulation) -> Vec<ContactType> {
+    sim.collisions()
         .into_iter()
         .map(|c| ContactType {
             smallest: mass_case(sim, &c.law, c.smallest.0, c.smallest.1),
             largest: mass_case(sim, &c.law, c.largest.0, c.largest.1),
             collision: c,
         })
-        .collect();
-    let tc_min = tc_min(contacts.iter().map(|c| &c.collision));
+        .collect()
+}
+
+/// The stiffest spring of `contacts`: the smallest stable dt.
+fn stability_limit(contacts: &[ContactType]) -> Option<Limit> {
     let mut limit: Option<Limit> = None;
     for (i, c) in contacts.iter().enumerate() {
         for case in c.cases() {
@@ -217,8 +242,7 @@ pub fn advise(sim: &Simulation) -> Advice {
             }
         }
     }
-    let time_step = if sim.time_step_auto { tc_min.map_or(0.0, |(t, _)| t / 50.0) } else { sim.time_step };
-    Advice { integrator: sim.integrator, time_step, contacts, tc_min, limit, model: model_report(sim) }
+    limit
 }
 
 impl Advice {
@@ -265,6 +289,9 @@ impl Advice {
             let _ = write!(l, " = tc_min/{:.4} (tc_min = {}, {})", t / dt, fmt_time(t), self.contacts[i].label());
         }
         out.push(l);
+        if let Some(c) = &self.accuracy {
+            out.push(c.line());
+        }
         if let Some(lim) = self.limit {
             out.push(format!(
                 "stability ({}): dt < {} for the stiffest contact, {} ({}): omega*dt = {:.4} of {:.4} (zeta = {:.4})",
@@ -400,11 +427,14 @@ pub enum BlowUp {
     EnergyGrowth { from: f64, to: f64, allowed: f64, since_step: u64 },
 }
 
+/// How the diagnostic of a blow-up ([`blow_up_report`]) begins.
+pub const BLOW_UP: &str = "blow-up at step";
+
 /// The diagnostic of a blow-up at particle storage slot `slot`: the step, the particle, its
 /// contacts in the last force evaluation, and the dt that would be stable.
 pub fn blow_up_report(sim: &Simulation, what: BlowUp, slot: usize) -> String {
     let p = &sim.particles;
-    let mut m = format!("blow-up at step {} (t = {:e} s): ", sim.steps, sim.time);
+    let mut m = format!("{BLOW_UP} {} (t = {:e} s): ", sim.steps, sim.time);
     let id = p.id.get(slot).copied().unwrap_or(0);
     match what {
         BlowUp::NotFinite => {

@@ -268,6 +268,9 @@ pub struct Simulation {
     /// `sim.time_step = "auto"`: [`Simulation::prepare`] sets dt = t_c,min/50 from the real
     /// masses ([`Simulation::auto_time_step`]).
     pub time_step_auto: bool,
+    /// `sim.accuracy = 1e-3`: with [`Simulation::time_step_auto`], dt is the largest whose
+    /// predicted restitution and contact-time errors stay below this ([`crate::study::accuracy`]).
+    pub accuracy: Option<f64>,
     /// Run even if dt is beyond the stability limit of the stiffest contact (`--allow-unstable`);
     /// the blow-up check of the time loop still stops a run that explodes.
     pub allow_unstable: bool,
@@ -325,6 +328,7 @@ impl Simulation {
             steps: 0,
             time_step: 0.0,
             time_step_auto: false,
+            accuracy: None,
             allow_unstable: false,
             force_full_model: false,
             orientation_observed: false,

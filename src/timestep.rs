@@ -139,8 +139,13 @@ impl Simulation {
     }
 
     /// `sim.time_step = "auto"`: t_c,min/50 over every contact type at the real masses (walls
-    /// with M = 2m). Errors when there are no particles or a contact is overdamped.
+    /// with M = 2m); with `sim.accuracy` set, the dt that accuracy chooses
+    /// ([`crate::study::accuracy::choose`]). Errors when there are no particles or a contact is
+    /// overdamped.
     pub fn auto_time_step(&self) -> Result<f64> {
+        if let Some(target) = self.accuracy {
+            return crate::study::accuracy::choose(self, target).map(|c| c.dt);
+        }
         let collisions = self.collisions();
         if collisions.is_empty() {
             return Err(Error::invalid(

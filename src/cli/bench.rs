@@ -164,6 +164,67 @@ fn memory(key: &str) -> u64 {
 pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path) -> Result<BenchResult, String> {
     let baseline = memory("VmRSS:");
     let out = std::env::temp_dir().join(format!("dem-bench-{}-{scene}", std::process::id()));
+    let script = scene_script(scene)?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let with_output = script.with_output;
+    let result = (|| {
+        let (mut host, steps_of_scene) = script.load(&out, cache)?;
+        let steps = steps.or(steps_of_scene);
+        let sim = host.simulation().clone();
+        let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
+        sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
+        let mut ctl = RunControl { max_steps: steps, ..Default::default() };
+        // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
+        let summary = run(&sim, &mut writer, &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
+        let s = sim.borrow();
+        // before the comparison, which holds two more copies of the scene
+        let peak = memory("VmHWM:");
+        let model = if model_steps > 0 {
+            Some(study::model::compare(&s, model_steps).map_err(|e| e.to_string())?)
+        } else {
+            None
+        };
+        let e = s.energies();
+        // particle-steps and contacts count the particles that move: fixed ones cost little
+        // (chute-N's base)
+        let p = &s.particles;
+        let movers = (0..p.len()).filter(|&i| !p.is_fixed(i)).count();
+        let zmean = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.pos[i].z).sum::<f64>() / movers.max(1) as f64;
+        Ok(BenchResult {
+            scene: scene.to_string(),
+            particles: movers,
+            threads: rayon::current_num_threads(),
+            steps: summary.steps,
+            seconds: summary.wall_seconds,
+            contacts_per_particle: study::scene::contacts_per_particle(&s),
+            peak_bytes: peak,
+            baseline_bytes: baseline,
+            pairs: s.contacts.neighbors.pairs.len(),
+            pair_bytes: s.contacts.pair_bytes() as u64,
+            kinetic_energy: e.kinetic,
+            rotational_energy: e.rotational,
+            mean_z: zmean,
+            model: s.contacts.model.to_string(),
+            full_over_minimal: model.as_ref().map_or(0.0, |m| m.speedup()),
+            model_identical: model.as_ref().is_some_and(|m| m.identical),
+            model_difference: model.as_ref().map_or(0.0, |m| m.max_position_difference),
+        })
+    })();
+    let _ = std::fs::remove_dir_all(&out);
+    result
+}
+
+/// A benchmark scene's script: its file name (for messages), text and `--set` overrides, and
+/// whether it writes its own output files.
+pub(crate) struct SceneScript {
+    pub file: String,
+    pub source: String,
+    pub overrides: Vec<(String, String)>,
+    pub with_output: bool,
+}
+
+/// The script of `scene`: settle-N, chute-N, t11 (built into the binary) or a script path.
+pub(crate) fn scene_script(scene: &str) -> Result<SceneScript, String> {
     let (file, source, overrides, with_output) = if let Some(n) = scene.strip_prefix("settle-") {
         let n: u64 = n.parse().map_err(|_| format!("settle-N needs a number of particles, got '{scene}'"))?;
         let side = (n as f64).cbrt().round() as u64;
@@ -183,69 +244,32 @@ pub fn run_scene(scene: &str, steps: Option<u64>, model_steps: u64, cache: &Path
         let text = std::fs::read_to_string(scene).map_err(|e| format!("{scene}: {e}"))?;
         (scene.to_string(), text, vec![], true)
     };
-    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let result = (|| {
-        let mut host =
-            ScriptHost::load_source(&file, &source, &out, &overrides, Limits::default()).map_err(|e| e.to_string())?;
+    Ok(SceneScript { file, source, overrides, with_output })
+}
+
+impl SceneScript {
+    /// Add `--set` overrides after the scene's own (a later one wins).
+    pub fn with_overrides(mut self, more: &[(String, String)]) -> Self {
+        self.overrides.extend_from_slice(more);
+        self
+    }
+
+    /// Load the script with its output in `out`, set up its initial conditions and, if it
+    /// defines `develop`, put the developed state in place (from `cache` or by stepping);
+    /// returns the host and the script's `steps`, if it defines them.
+    pub fn load(&self, out: &Path, cache: &Path) -> Result<(ScriptHost, Option<u64>), String> {
+        let mut host = ScriptHost::load_source(&self.file, &self.source, out, &self.overrides, Limits::default())
+            .map_err(|e| e.to_string())?;
         host.call("setup_initial_conditions").map_err(|e| e.to_string())?;
         // the script's own step counts: `develop` untimed steps first, then `steps` timed ones
         let mut constant = |name: &str| host.eval_line("bench", name).ok().and_then(|v| v.as_int().ok());
         let develop = constant("develop").unwrap_or(0).max(0) as u64;
-        let steps = steps.or(constant("steps").map(|s| s.max(0) as u64));
+        let steps = constant("steps").map(|s| s.max(0) as u64);
         if develop > 0 {
-            developed(&mut host, &file, &source, &overrides, develop, cache)?;
+            developed(&mut host, &self.file, &self.source, &self.overrides, develop, cache)?;
         }
-        let sim = host.simulation().clone();
-        let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
-        sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
-        let mut ctl = RunControl { max_steps: steps, ..Default::default() };
-        // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
-        let summary = run(&sim, &mut writer, &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
-        let s = sim.borrow();
-        // before the comparison, which holds two more copies of the scene
-        let peak = memory("VmHWM:");
-        let model = if model_steps > 0 {
-            Some(study::model::compare(&s, model_steps).map_err(|e| e.to_string())?)
-        } else {
-            None
-        };
-        let e = s.energies();
-        // particle-steps and contacts count the particles that move: fixed ones cost little
-        // (chute-N's base)
-        let p = &s.particles;
-        let moving = |id: u32| !p.is_fixed(p.index_of[id as usize] as usize);
-        let movers = (0..p.len()).filter(|&i| !p.is_fixed(i)).count();
-        let ends: usize = s
-            .contact_records()
-            .iter()
-            .filter_map(|r| match r.partner {
-                crate::observables::Partner::Particle(q) => Some(moving(r.p) as usize + moving(q) as usize),
-                crate::observables::Partner::Wall(_) => None,
-            })
-            .sum();
-        let zmean = (0..p.len()).filter(|&i| !p.is_fixed(i)).map(|i| p.pos[i].z).sum::<f64>() / movers.max(1) as f64;
-        Ok(BenchResult {
-            scene: scene.to_string(),
-            particles: movers,
-            threads: rayon::current_num_threads(),
-            steps: summary.steps,
-            seconds: summary.wall_seconds,
-            contacts_per_particle: ends as f64 / movers.max(1) as f64,
-            peak_bytes: peak,
-            baseline_bytes: baseline,
-            pairs: s.contacts.neighbors.pairs.len(),
-            pair_bytes: s.contacts.pair_bytes() as u64,
-            kinetic_energy: e.kinetic,
-            rotational_energy: e.rotational,
-            mean_z: zmean,
-            model: s.contacts.model.to_string(),
-            full_over_minimal: model.as_ref().map_or(0.0, |m| m.speedup()),
-            model_identical: model.as_ref().is_some_and(|m| m.identical),
-            model_difference: model.as_ref().map_or(0.0, |m| m.max_position_difference),
-        })
-    })();
-    let _ = std::fs::remove_dir_all(&out);
-    result
+        Ok((host, steps))
+    }
 }
 
 /// Put the state after `develop` steps of the script's initial state into the host's
@@ -290,7 +314,12 @@ fn developed(
 
 /// The cache of developed states: `--cache`, or dem-bench-cache in the temporary directory.
 fn cache_dir(args: &BenchArgs) -> PathBuf {
-    args.cache.clone().unwrap_or_else(|| std::env::temp_dir().join("dem-bench-cache"))
+    default_cache(args.cache.as_deref())
+}
+
+/// `dir`, or dem-bench-cache in the temporary directory.
+pub(crate) fn default_cache(dir: Option<&Path>) -> PathBuf {
+    dir.map_or_else(|| std::env::temp_dir().join("dem-bench-cache"), Path::to_path_buf)
 }
 
 /// Run each scene in a child process (so peak memory is per scene), on `threads` threads (all

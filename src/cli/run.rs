@@ -21,6 +21,10 @@ pub struct RunArgs {
     /// Time step (overrides the script's sim.time_step)
     #[arg(long, value_name = "DT")]
     pub dt: Option<f64>,
+    /// Choose dt by accuracy (overrides the script's sim.time_step): the largest whose predicted
+    /// restitution and contact-time errors stay below this relative error, e.g. 1e-3
+    #[arg(long, value_name = "ERROR", conflicts_with = "dt")]
+    pub accuracy: Option<f64>,
     /// Steps between saves, for all files (overrides the script's sim.save_count)
     #[arg(long, value_name = "N")]
     pub save_count: Option<u64>,
@@ -185,6 +189,13 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
         let mut s = host.simulation().borrow_mut();
         if args.allow_unstable {
             s.allow_unstable = true;
+        }
+        if let Some(a) = args.accuracy {
+            if !(a > 0.0 && a < 1.0) {
+                return Err(Failure::script(format!("--accuracy must be a relative error in (0, 1), got {a}")));
+            }
+            s.accuracy = Some(a);
+            s.time_step_auto = true;
         }
         if s.time_step_auto {
             s.time_step = s.auto_time_step().map_err(Failure::run)?;

@@ -30,10 +30,10 @@ pub fn header() -> String {
     s
 }
 
-/// One line for the current state.
-pub fn line(sim: &Simulation) -> String {
+/// The values of [`COLUMNS`] for the current state.
+pub fn values(sim: &Simulation) -> [f64; 8] {
     let e = sim.energies();
-    let values = [
+    [
         sim.time,
         e.gravitational,
         e.kinetic,
@@ -42,8 +42,12 @@ pub fn line(sim: &Simulation) -> String {
         e.center_of_mass.x,
         e.center_of_mass.y,
         e.center_of_mass.z,
-    ];
-    let cells: Vec<String> = values.iter().map(|&v| format!("{:>WIDTH$}", format::g(v, 10))).collect();
+    ]
+}
+
+/// One line for the current state.
+pub fn line(sim: &Simulation) -> String {
+    let cells: Vec<String> = values(sim).iter().map(|&v| format!("{:>WIDTH$}", format::g(v, 10))).collect();
     let mut s = cells.join(" ");
     s.push('\n');
     s

@@ -784,6 +784,7 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
             s.write(|s| {
                 s.time_step = v;
                 s.time_step_auto = false;
+                s.accuracy = None;
                 Ok(())
             })
         }
@@ -795,9 +796,28 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         }
         s.write(|s| {
             s.time_step_auto = true;
+            s.accuracy = None;
             Ok(())
         })
     });
+    // sim.accuracy = 1e-3: the largest dt whose predicted errors stay below it (study::accuracy),
+    // resolved when the run starts; reading it gives the target (0 when dt is not chosen by it)
+    float_prop!(
+        e,
+        SimRef,
+        "accuracy",
+        |s: &mut SimRef| -> RResult<FLOAT> { s.read(|s| s.accuracy.unwrap_or(0.0)) },
+        |s: &mut SimRef, v: f64| {
+            if !(v > 0.0 && v < 1.0) {
+                return err(format!("accuracy must be a relative error in (0, 1), got {v}"));
+            }
+            s.write(|s| {
+                s.accuracy = Some(v);
+                s.time_step_auto = true;
+                Ok(())
+            })
+        }
+    );
     e.register_get_set(
         "allow_unstable",
         |s: &mut SimRef| s.read(|s| s.allow_unstable),

@@ -259,11 +259,27 @@ impl ScriptHost {
         if !self.has_callback(name) {
             return Ok(());
         }
+        self.call_value(name).map(|_| ())
+    }
+
+    /// The number `name(sim)` returns (an integer or a float); an error naming the function
+    /// if the script does not define it or it returns something else.
+    pub fn call_number(&mut self, name: &str) -> std::result::Result<f64, ScriptError> {
+        if !self.has_callback(name) {
+            return Err(ScriptError::plain(&self.file, format!("the script defines no function {name}(sim)")));
+        }
+        let v = self.call_value(name)?;
+        v.as_float()
+            .or_else(|_| v.as_int().map(|i| i as f64))
+            .map_err(|t| ScriptError::plain(&self.file, format!("{name}(sim) must return a number, it returned a {t}")))
+    }
+
+    fn call_value(&mut self, name: &str) -> std::result::Result<Dynamic, ScriptError> {
         let opts = CallFnOptions::new().eval_ast(false).rewind_scope(true);
         let ran =
             self.engine.call_fn_with_options::<Dynamic>(opts, &mut self.scope, &self.ast, name, (self.sim.clone(),));
         self.sim.refresh_masses_after_call();
-        ran.map(|_| ()).map_err(|e| {
+        ran.map_err(|e| {
             let mut err = ScriptError::from_eval(&self.file, &self.source, &e);
             // the limits of operations and call depth stop a call without a position
             if err.line.is_none() {

@@ -12,11 +12,11 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Errors below this are drawn at it (rounding).
-const FLOOR: f64 = 1e-16;
+pub(super) const FLOOR: f64 = 1e-16;
 /// Errors above this (or NaN: blown up) are drawn at it.
-const CEIL: f64 = 10.0;
+pub(super) const CEIL: f64 = 10.0;
 
-fn colour(it: Integrator) -> RGBColor {
+pub(super) fn colour(it: Integrator) -> RGBColor {
     match it {
         Integrator::VelocityVerlet => RGBColor(0, 90, 200),
         Integrator::SymplecticEuler => RGBColor(0, 160, 60),
@@ -27,11 +27,11 @@ fn colour(it: Integrator) -> RGBColor {
 
 /// Velocity Verlet is drawn wider, underneath: on impacts from free flight it coincides with
 /// symplectic Euler (the same positions, velocities shifted by half a step).
-fn width(it: Integrator) -> u32 {
+pub(super) fn width(it: Integrator) -> u32 {
     if it == Integrator::VelocityVerlet { 5 } else { 2 }
 }
 
-fn register_font() {
+pub(super) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // DejaVu Sans (Bitstream Vera licence), shipped in assets/
@@ -69,12 +69,12 @@ fn panels(cases: &[Case]) -> Vec<(&'static str, &'static str, String)> {
     out
 }
 
-fn clamp(e: f64) -> f64 {
+pub(super) fn clamp(e: f64) -> f64 {
     if e.is_nan() { CEIL } else { e.clamp(FLOOR, CEIL) }
 }
 
 /// Cost at t_c/dt = n on an integrator's curve, log-log inter- or extrapolated.
-fn cost_at(points: &[(f64, f64)], n: f64) -> Option<f64> {
+pub(super) fn cost_at(points: &[(f64, f64)], n: f64) -> Option<f64> {
     if points.len() < 2 || !n.is_finite() {
         return None;
     }
@@ -86,17 +86,17 @@ fn cost_at(points: &[(f64, f64)], n: f64) -> Option<f64> {
     Some((c0.ln() + s * (n.ln() - n0.ln())).exp())
 }
 
-type DrawResult = Result<(), String>;
+pub(super) type DrawResult = Result<(), String>;
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
+pub(super) fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("chart: {e:?}")
 }
 
 /// A panel with logarithmic axes.
-type LogLog<'a, DB> = ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+pub(super) type LogLog<'a, DB> = ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
 
 /// A panel over `x` and `y` on logarithmic axes, its grid and axis titles (x, y) drawn.
-fn log_log_chart<'a, DB: DrawingBackend>(
+pub(super) fn log_log_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     x: std::ops::Range<f64>,
@@ -123,7 +123,7 @@ fn log_log_chart<'a, DB: DrawingBackend>(
 }
 
 /// An integrator's solid curve, with its legend entry.
-fn draw_curve<'a, DB: DrawingBackend + 'a>(
+pub(super) fn draw_curve<'a, DB: DrawingBackend + 'a>(
     chart: &mut LogLog<'a, DB>,
     it: Integrator,
     pts: impl Iterator<Item = (f64, f64)>,
@@ -138,7 +138,7 @@ fn draw_curve<'a, DB: DrawingBackend + 'a>(
 }
 
 /// The legend, top right.
-fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut LogLog<'a, DB>) -> DrawResult {
+pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut LogLog<'a, DB>) -> DrawResult {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)

@@ -20,6 +20,7 @@
 //! of every integrator numerically and compares it with [`Integrator::stability_limit`];
 //! [`model`] times the scene-minimal model against the full one. [`chart`] draws it all.
 
+pub mod accuracy;
 pub mod chart;
 pub mod free_fall;
 pub mod incline;
@@ -28,6 +29,8 @@ pub mod normal_wall;
 pub mod oblique;
 pub mod oscillator;
 pub mod pair;
+pub mod scene;
+pub mod scene_chart;
 pub mod stability;
 
 use crate::integrator::Integrator;

@@ -21,10 +21,15 @@ pub const SPEED: f64 = 0.1;
 
 /// The scene: the wall is the plane z = 0, the particle above it moving down.
 pub fn scene(it: Integrator, steps_per_tc: f64, phase: f64) -> Simulation {
+    scene_with(it, steps_per_tc, phase, E)
+}
+
+/// The scene with restitution `e` ∈ (0, 1].
+pub fn scene_with(it: Integrator, steps_per_tc: f64, phase: f64, e: f64) -> Simulation {
     let dt = TC / steps_per_tc;
     let mut sim = simulation("normal_wall", it, dt);
     let mut s = species(SpeciesKind::LinearViscoelastic);
-    s.contact.set_collision_time_and_restitution(TC, E, 2.0 * mass(RADIUS)).expect("valid contact");
+    s.contact.set_collision_time_and_restitution(TC, e, 2.0 * mass(RADIUS)).expect("valid contact");
     sim.species.push(s);
     let gap = (2.0 + phase) * SPEED * dt;
     sim.add_particle(&particle(Vec3::new(0.0, 0.0, RADIUS + gap), Vec3::new(0.0, 0.0, -SPEED), RADIUS))
@@ -41,7 +46,12 @@ pub fn dt_limit(it: Integrator) -> f64 {
 }
 
 pub fn run(it: Integrator, steps_per_tc: f64, phase: f64) -> Outcome {
-    let mut sim = scene(it, steps_per_tc, phase);
+    run_with(it, steps_per_tc, phase, E)
+}
+
+/// [`run`] with restitution `e`.
+pub fn run_with(it: Integrator, steps_per_tc: f64, phase: f64, e_exact: f64) -> Outcome {
+    let mut sim = scene_with(it, steps_per_tc, phase, e_exact);
     sim.prepare().expect("valid scene");
     let dt = sim.time_step;
     let t_in = (sim.particles.pos[0].z - RADIUS) / SPEED;
@@ -57,7 +67,7 @@ pub fn run(it: Integrator, steps_per_tc: f64, phase: f64) -> Outcome {
     let exact_tc = TC;
     Outcome {
         measurements: vec![
-            Measurement::relative("restitution", e, E),
+            Measurement::relative("restitution", e, e_exact),
             Measurement::relative("contact_time", tc, exact_tc),
         ],
         cpu_seconds: cpu,

@@ -72,6 +72,12 @@ fn beta(it: Integrator, steps_per_tc: f64, phase: f64, tan_theta: f64) -> (f64, 
     (b, cpu, sim.steps, sim.steps as f64 * sim.time_step)
 }
 
+/// |β − 1| of the sticking impact (tan θ = 7/4 μ) at t_c/dt = `steps_per_tc` and onset `phase`.
+pub fn stick_error(it: Integrator, steps_per_tc: f64, phase: f64) -> f64 {
+    let [(_, tan_theta, exact), _] = regimes();
+    (beta(it, steps_per_tc, phase, tan_theta).0 - exact).abs()
+}
+
 pub fn run(it: Integrator, steps_per_tc: f64, phase: f64) -> Outcome {
     let mut out = Outcome::default();
     for (name, tan_theta, exact) in regimes() {
