@@ -4,7 +4,7 @@
 //! damping ratio ζ, the head-on wall impact of [`super::normal_wall`] with the same ζ (restitution
 //! e = exp(−πζ/√(1 − ζ²)); every linear spring-dashpot impact with the same ζ and the same
 //! t_c/dt is the same dimensionless problem) gives the relative errors of the restitution and of
-//! the contact time, the worst over [`PHASES`] contact-onset phases. For a contact with sliding
+//! the contact time, the worst over [`PHASES`] contact-onset and [`EXITS`] contact-exit phases. For a contact with sliding
 //! friction the absolute error of the tangential restitution of the study's sticking oblique
 //! impact ([`super::oblique::stick_error`], k_t = 2/7 k, e = 1: the first-order sliding spring
 //! that limits Gear) is added to the prediction, at the same t_c/dt.
@@ -24,7 +24,9 @@ use crate::simulation::Simulation;
 use std::sync::Mutex;
 
 /// Onset phases of the model: φ = (k + ½)/PHASES.
-pub const PHASES: usize = 16;
+pub const PHASES: usize = 8;
+/// Exit phases of the model (see [`predict`]).
+pub const EXITS: usize = 8;
 /// The largest t_c/dt the chooser considers.
 pub const MAX_STEPS_PER_TC: f64 = 20_000.0;
 
@@ -47,18 +49,26 @@ impl Prediction {
 }
 
 /// The predicted errors of `it` at t_c/dt = `n` for a contact of damping ratio ζ < 1, the worst
-/// over the onset phases (a NaN, an impact that did not end, counts as infinitely wrong).
+/// over [`PHASES`] onset phases and [`EXITS`] exit phases (a NaN, an impact that did not end,
+/// counts as infinitely wrong). The exit phase is where in its step the contact ends: at t_c/dt
+/// = n it follows from the onset phase and the fractional part of n, so it is varied by
+/// measuring at n − j/EXITS, j = 0 … EXITS − 1 (a coarser dt by less than one step per contact).
+/// Varying the onset alone at a whole n ties the exit to the onset and can miss the worst case
+/// by orders of magnitude (Gear: restitution error 4.4·10⁻⁴ at t_c/dt = 10, 3.2·10⁻² at 9.5).
 pub fn predict(it: Integrator, zeta: f64, friction: bool, n: f64) -> Prediction {
     let e = (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
     let worst = |a: f64, b: f64| if b.is_nan() { f64::INFINITY } else { a.max(b) };
     let (mut re, mut tc, mut beta) = (0.0f64, 0.0f64, 0.0f64);
-    for k in 0..PHASES {
-        let phase = (k as f64 + 0.5) / PHASES as f64;
-        let out = normal_wall::run_with(it, n, phase, e);
-        re = worst(re, out.measurements[0].error);
-        tc = worst(tc, out.measurements[1].error);
-        if friction {
-            beta = worst(beta, oblique::stick_error(it, n, phase));
+    for j in 0..EXITS {
+        let nj = n - j as f64 / EXITS as f64;
+        for k in 0..PHASES {
+            let phase = (k as f64 + 0.5) / PHASES as f64;
+            let out = normal_wall::run_with(it, nj, phase, e);
+            re = worst(re, out.measurements[0].error);
+            tc = worst(tc, out.measurements[1].error);
+            if friction {
+                beta = worst(beta, oblique::stick_error(it, nj, phase));
+            }
         }
     }
     Prediction { steps_per_tc: n, restitution: re, contact_time: tc, tangential: friction.then_some(beta) }
@@ -129,7 +139,7 @@ impl Choice {
         let p = &self.prediction;
         format!(
             "accuracy {:e}: dt = {:.4e} s = tc/{:.1} of {} (tc = {:.4e} s, zeta = {:.4}); predicted worst errors over \
-             {PHASES} onset phases: restitution {:.2e}, contact time {:.2e}{} (basis: {}'s measured single-contact \
+             {PHASES} x {EXITS} onset and exit phases: restitution {:.2e}, contact time {:.2e}{} (basis: {}'s measured single-contact \
              impact at this zeta{}){}",
             self.target,
             self.dt,
