@@ -123,6 +123,7 @@ pub fn scene_sweep(args: &StudyArgs, remaining: f64) -> Result<SceneSweep, Strin
     }
     sw.ensemble = args.ensemble;
     sw.window = args.window;
+    sw.check().map_err(|e| format!("dem study --scene: {e}"))?;
     Ok(sw)
 }
 

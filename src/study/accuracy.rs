@@ -4,7 +4,8 @@
 //! damping ratio ζ, the head-on wall impact of [`super::normal_wall`] with the same ζ (restitution
 //! e = exp(−πζ/√(1 − ζ²)); every linear spring-dashpot impact with the same ζ and the same
 //! t_c/dt is the same dimensionless problem) gives the relative errors of the restitution and of
-//! the contact time, the worst over [`PHASES`] contact-onset and [`EXITS`] contact-exit phases. For a contact with sliding
+//! the contact time, the worst over [`PHASES`] contact-onset and [`EXITS`] contact-exit phases
+//! (times an allowance for the phases between the samples, [`ALLOWANCE`]). For a contact with sliding
 //! friction the absolute error of the tangential restitution of the study's sticking oblique
 //! impact ([`super::oblique::stick_error`], k_t = 2/7 k, e = 1: the first-order sliding spring
 //! that limits Gear) is added to the prediction, at the same t_c/dt.
@@ -27,6 +28,10 @@ use std::sync::Mutex;
 pub const PHASES: usize = 8;
 /// Exit phases of the model (see [`predict`]).
 pub const EXITS: usize = 8;
+/// The sampled worst errors are multiplied by this. Between its jumps an impact's error is close
+/// to linear in each phase, so the largest of samples 1/P apart can fall short of the true worst
+/// by up to half a spacing's change: 1/(2P) of the range for the onset, 1/(2E) for the exit.
+pub const ALLOWANCE: f64 = 1.0 + 0.5 / PHASES as f64 + 0.5 / EXITS as f64;
 /// The largest t_c/dt the chooser considers.
 pub const MAX_STEPS_PER_TC: f64 = 20_000.0;
 
@@ -48,8 +53,8 @@ impl Prediction {
     }
 }
 
-/// The predicted errors of `it` at t_c/dt = `n` for a contact of damping ratio ζ < 1, the worst
-/// over [`PHASES`] onset phases and [`EXITS`] exit phases (a NaN, an impact that did not end,
+/// The predicted errors of `it` at t_c/dt = `n` for a contact of damping ratio ζ < 1: the worst
+/// over [`PHASES`] onset phases and [`EXITS`] exit phases times [`ALLOWANCE`] (a NaN, an impact that did not end,
 /// counts as infinitely wrong). The exit phase is where in its step the contact ends: at t_c/dt
 /// = n it follows from the onset phase and the fractional part of n, so it is varied by
 /// measuring at n − j/EXITS, j = 0 … EXITS − 1 (a coarser dt by less than one step per contact).
@@ -71,7 +76,8 @@ pub fn predict(it: Integrator, zeta: f64, friction: bool, n: f64) -> Prediction 
             }
         }
     }
-    Prediction { steps_per_tc: n, restitution: re, contact_time: tc, tangential: friction.then_some(beta) }
+    let a = ALLOWANCE;
+    Prediction { steps_per_tc: n, restitution: re * a, contact_time: tc * a, tangential: friction.then_some(beta * a) }
 }
 
 /// The smallest t_c/dt whose predicted errors stay at or below `target` (see the module doc).
@@ -139,7 +145,7 @@ impl Choice {
         let p = &self.prediction;
         format!(
             "accuracy {:e}: dt = {:.4e} s = tc/{:.1} of {} (tc = {:.4e} s, zeta = {:.4}); predicted worst errors over \
-             {PHASES} x {EXITS} onset and exit phases: restitution {:.2e}, contact time {:.2e}{} (basis: {}'s measured single-contact \
+             {PHASES} x {EXITS} onset and exit phases (x {ALLOWANCE}): restitution {:.2e}, contact time {:.2e}{} (basis: {}'s measured single-contact \
              impact at this zeta{}){}",
             self.target,
             self.dt,

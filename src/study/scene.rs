@@ -172,7 +172,8 @@ impl SceneSweep {
         self.steps_per_tc.iter().copied().fold(0.0, f64::max)
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// An error naming the setting that is out of range.
+    pub fn check(&self) -> Result<(), String> {
         if self.steps_per_tc.is_empty() || self.steps_per_tc.iter().any(|&n| !(n > 0.0 && n.is_finite())) {
             return Err(format!("the t_c/dt values must be positive numbers, got {:?}", self.steps_per_tc));
         }
