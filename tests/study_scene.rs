@@ -123,6 +123,7 @@ fn the_scene_csv_has_the_columns_the_chart_draws() {
     let points = scene_chart::read(&summary).unwrap();
     assert_eq!(points.len(), 3 * 4 * 6, "3 observables x 4 integrators x 6 time steps");
     assert!(points.iter().all(|p| p.floor.is_finite()), "two members give a chaos floor");
+    assert!(points.iter().all(|p| p.predicted > 0.0), "every point has the single-contact prediction");
     for f in ["scene.png", "scene.svg", "scene.csv"] {
         assert!(dir.path().join(f).metadata().unwrap().len() > 1000, "{f}");
     }

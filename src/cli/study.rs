@@ -56,11 +56,11 @@ pub struct StudyArgs {
     /// Observables are averaged over this last fraction of each run (0: the final state)
     #[arg(long, value_name = "F", default_value_t = 0.5)]
     pub window: f64,
-    /// Also bisect the largest stable dt of every integrator on the scene (runs of
-    /// --stability-steps steps from the initial state)
+    /// Also bisect the largest stable dt of every integrator on the scene (runs from the
+    /// initial state, see --stability-steps)
     #[arg(long)]
     pub stability: bool,
-    /// Steps of each run of the stability bisection
+    /// Simulated time of each run of the stability bisection, in steps of the single-contact limit
     #[arg(long, value_name = "N", default_value_t = 2000)]
     pub stability_steps: u64,
     /// Override a top-level constant of the scene's script (repeatable), e.g. --set n=2000
@@ -259,12 +259,16 @@ fn execute_scene(args: &StudyArgs, name: &str) -> Result<(), Failure> {
     }
     if args.stability {
         let mut rows = Vec::new();
-        eprintln!("largest stable dt over {} steps (single-contact limit of the advisor):", args.stability_steps);
+        eprintln!(
+            "largest stable dt over {} steps of the single-contact limit (the advisor's), {:.2} contacts per particle:",
+            args.stability_steps, report.coordination
+        );
         for it in &sw.integrators {
             let r = scene::largest_stable(&mut sc, *it, args.stability_steps, 0.01).map_err(Failure::run)?;
             eprintln!(
-                "  {:<17} measured {:.4e} s, single contact {:.4e} s: {:.3} of it",
+                "  {:<17} measured {}{:.4e} s, single contact {:.4e} s: {:.3} of it",
                 it.as_str(),
+                if r.at_least { ">= " } else { "" },
                 r.measured,
                 r.single_contact,
                 r.measured / r.single_contact

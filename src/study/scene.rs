@@ -244,6 +244,9 @@ pub struct SceneSummary {
     pub limit_steps_per_tc: f64,
     /// Members that blew up.
     pub blown_up: usize,
+    /// The single-contact model's predicted worst error (restitution, contact time, sticking
+    /// tangential restitution) of the shortest contact at this t_c/dt ([`super::accuracy::predict`]).
+    pub predicted: f64,
 }
 
 /// What [`sweep`] measured.
@@ -461,6 +464,13 @@ pub fn sweep(scene: &mut dyn Scene, sw: &SceneSweep, mut progress: impl FnMut(&s
         s.integrator = it;
         advisor::advise(&s).limit.map_or(0.0, |l| if l.dt > 0.0 { tc_min / l.dt } else { f64::INFINITY })
     };
+    // the shortest contact's damping and friction, for the single-contact model's prediction
+    let (zeta, friction) = advice.tc_min.map_or((0.0, false), |(_, i)| {
+        let c = &advice.contacts[i];
+        let case = if c.smallest.tc <= c.largest.tc { &c.smallest } else { &c.largest };
+        (case.normal.zeta, case.tangential.is_some())
+    });
+    let predicted = |it: Integrator, n: f64| super::accuracy::predict(it, zeta, friction, n).worst();
     let finest = sw.finest();
     let mut runs = Vec::new();
     let mut its = vec![sw.reference];
@@ -493,6 +503,14 @@ pub fn sweep(scene: &mut dyn Scene, sw: &SceneSweep, mut progress: impl FnMut(&s
         free.iter().sum::<f64>() / free.len().max(1) as f64
     };
     let mi = MinImage::from_boundaries(&initial.boundaries);
+    let mut predictions = Vec::new();
+    for &it in &sw.integrators {
+        for &n in &sw.steps_per_tc {
+            predictions.push((it, n, predicted(it, n)));
+        }
+    }
+    let prediction =
+        |it: Integrator, n: f64| predictions.iter().find(|p| p.0 == it && p.1 == n).map_or(f64::NAN, |p| p.2);
     let mut summary = Vec::new();
     for (k, o) in sw.observables.iter().enumerate() {
         let scale = scale(o, k, &refs, diameter);
@@ -542,6 +560,7 @@ pub fn sweep(scene: &mut dyn Scene, sw: &SceneSweep, mut progress: impl FnMut(&s
                     wall_seconds: members.iter().map(|r| r.wall_seconds).sum::<f64>() / members.len() as f64,
                     limit_steps_per_tc: limit(it),
                     blown_up: blown,
+                    predicted: prediction(it, n),
                 });
             }
         }
@@ -555,7 +574,7 @@ fn find(runs: &[SceneRun], it: Integrator, n: f64, member: usize) -> Option<&Sce
 }
 
 /// The columns of `scene_summary.csv` (the chart reads [`super::scene_chart::COLUMNS`] of them).
-pub const SUMMARY_COLUMNS: [&str; 12] = [
+pub const SUMMARY_COLUMNS: [&str; 13] = [
     "observable",
     "integrator",
     "tc_over_dt",
@@ -568,6 +587,7 @@ pub const SUMMARY_COLUMNS: [&str; 12] = [
     "limit_tc_over_dt",
     "beyond_limit",
     "blown_up",
+    "predicted_error",
 ];
 
 /// Write `scene.csv` (every run and observable) and `scene_summary.csv` into `out`.
@@ -613,6 +633,7 @@ pub fn write(out: &Path, sw: &SceneSweep, report: &SceneReport) -> Result<Vec<Pa
                 format!("{:e}", s.limit_steps_per_tc),
                 (s.steps_per_tc < s.limit_steps_per_tc).to_string(),
                 s.blown_up.to_string(),
+                format!("{:e}", s.predicted),
             ]
         }),
     )?;
@@ -625,23 +646,26 @@ pub struct StableDt {
     pub integrator: Integrator,
     /// The advisor's single-contact limit (s).
     pub single_contact: f64,
-    /// The largest dt (s) that ran `steps` steps without blowing up.
+    /// The largest stable dt found (s); at least this when `at_least` (the top of the bracket).
     pub measured: f64,
-    pub steps: u64,
+    pub at_least: bool,
+    /// Simulated time of every probe (s).
+    pub duration: f64,
 }
 
-impl StableDt {
-    /// single-contact limit / measured limit: the effective stiffening of the contact network.
-    pub fn stiffening(&self) -> f64 {
-        self.single_contact / self.measured
-    }
+/// Translational and rotational kinetic energy (J).
+fn kinetic(s: &Simulation) -> f64 {
+    let e = s.energies();
+    e.kinetic + e.rotational
 }
 
-/// Bisect the largest dt at which `it` runs `steps` steps of the scene's initial state without
-/// the blow-up check stopping it, between 0.05 and 2 times the single-contact limit, to a
-/// relative `tolerance`. A run that is unstable but grows too slowly to blow up within `steps`
-/// counts as stable: the answer is an upper bound on the truly stable dt, sharp when the
-/// instability grows fast.
+/// Bisect the largest dt at which `it` runs the scene's initial state for `steps` steps of the
+/// single-contact limit dt_1 (the same simulated time T = steps·dt_1 at every dt) without
+/// blowing up, to a relative `tolerance`, between 0.25 and 4 dt_1. A probe is unstable when the
+/// blow-up check stops it or when its final kinetic energy exceeds 10 × the larger of the initial
+/// one and that of the probe at 0.25 dt_1 (the time loop's blow-up check alone allows speeds up
+/// to 100 × r ω, far beyond a granular flow's). An instability too slow to grow tenfold within T
+/// counts as stable: the answer is an upper bound, sharp when the instability grows fast.
 pub fn largest_stable(scene: &mut dyn Scene, it: Integrator, steps: u64, tolerance: f64) -> Result<StableDt, String> {
     let initial = {
         let mut s = scene.simulation().borrow_mut();
@@ -652,28 +676,31 @@ pub fn largest_stable(scene: &mut dyn Scene, it: Integrator, steps: u64, toleran
     let single = {
         let mut s = initial.clone();
         s.integrator = it;
-        advisor::advise(&s).limit.map(|l| l.dt).ok_or("the scene has no contact to limit dt")?
+        advisor::stable_dt(&s).ok_or("the scene has no contact to limit dt")?
     };
-    let stable = |dt: f64, scene: &mut dyn Scene| -> Result<bool, String> {
-        *scene.simulation().borrow_mut() = member_state(&initial, 0, it, dt, steps as f64 * dt);
-        match scene.advance(steps) {
-            Ok(()) => Ok(true),
-            Err(Error::Run(m)) if m.starts_with(BLOW_UP) => Ok(false),
+    let reference = if single > 0.0 { single } else { initial.time_step };
+    let duration = steps as f64 * reference;
+    // the final kinetic energy of a probe at dt, or None if it blew up
+    let mut probe = |dt: f64| -> Result<Option<f64>, String> {
+        *scene.simulation().borrow_mut() = member_state(&initial, 0, it, dt, duration);
+        match scene.advance((duration / dt).ceil() as u64) {
+            Ok(()) => Ok(Some(kinetic(&scene.simulation().borrow()))),
+            Err(Error::Run(m)) if m.starts_with(BLOW_UP) => Ok(None),
             Err(e) => Err(e.to_string()),
         }
     };
-    let reference = if single > 0.0 { single } else { initial.time_step };
-    let (mut lo, mut hi) = (0.05 * reference, 2.0 * reference);
-    if !stable(lo, scene)? {
-        *scene.simulation().borrow_mut() = initial;
-        return Err(format!("{it} blows up even at dt = {lo:e} s (0.05 of the single-contact limit)"));
-    }
-    if stable(hi, scene)? {
+    let (mut lo, mut hi) = (0.25 * reference, 4.0 * reference);
+    let base =
+        probe(lo)?.ok_or_else(|| format!("{it} blows up even at dt = {lo:e} s (1/4 of the single-contact limit)"))?;
+    let allowed = 10.0 * base.max(kinetic(&initial));
+    let mut stable = |dt: f64| probe(dt).map(|k| k.is_some_and(|k| k <= allowed));
+    let at_least = stable(hi)?;
+    if at_least {
         lo = hi;
     } else {
         while hi - lo > tolerance * lo {
             let mid = (lo * hi).sqrt();
-            if stable(mid, scene)? {
+            if stable(mid)? {
                 lo = mid;
             } else {
                 hi = mid;
@@ -681,12 +708,19 @@ pub fn largest_stable(scene: &mut dyn Scene, it: Integrator, steps: u64, toleran
         }
     }
     *scene.simulation().borrow_mut() = initial;
-    Ok(StableDt { integrator: it, single_contact: single, measured: lo, steps })
+    Ok(StableDt { integrator: it, single_contact: single, measured: lo, at_least, duration })
 }
 
 pub fn write_stability(out: &Path, rows: &[StableDt], coordination: f64) -> Result<PathBuf, String> {
-    let header =
-        ["integrator", "single_contact_dt_s", "measured_dt_s", "measured_over_single", "steps", "coordination"];
+    let header = [
+        "integrator",
+        "single_contact_dt_s",
+        "measured_dt_s",
+        "at_least",
+        "measured_over_single",
+        "simulated_s",
+        "coordination",
+    ];
     super::write_csv(
         out,
         "scene_stability.csv",
@@ -696,8 +730,9 @@ pub fn write_stability(out: &Path, rows: &[StableDt], coordination: f64) -> Resu
                 r.integrator.to_string(),
                 format!("{:e}", r.single_contact),
                 format!("{:e}", r.measured),
+                r.at_least.to_string(),
                 format!("{:.4}", r.measured / r.single_contact),
-                r.steps.to_string(),
+                format!("{:e}", r.duration),
                 format!("{coordination:.3}"),
             ]
         }),

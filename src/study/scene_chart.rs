@@ -6,8 +6,10 @@
 //! member's error; the chaos floor as a grey dashed line; and a dashed vertical line in the
 //! integrator's colour at the cost where dt reaches the single-contact limit (along its cost
 //! curve). The last panel is the first observable's error against t_c,min/dt, with the
-//! single-contact limits as dashed vertical lines: where a many-contact scene fails against
-//! where one contact would.
+//! single-contact limits as dashed vertical lines (where a many-contact scene fails against where
+//! one contact would) and, dotted, the single-contact model's predicted worst error of the
+//! shortest contact ([`super::accuracy::predict`]): where the scene's error follows it and where
+//! it does not.
 
 use super::chart::{
     CEIL, DrawResult, FLOOR, LogLog, clamp, colour, cost_at, draw_curve, draw_legend, err, log_log_chart,
@@ -31,10 +33,12 @@ pub struct Point {
     pub limit_steps_per_tc: f64,
     pub beyond_limit: bool,
     pub blown_up: bool,
+    /// The single-contact model's predicted worst error at this t_c/dt.
+    pub predicted: f64,
 }
 
 /// The columns of `scene_summary.csv` the chart draws.
-pub const COLUMNS: [&str; 11] = [
+pub const COLUMNS: [&str; 12] = [
     "observable",
     "integrator",
     "tc_over_dt",
@@ -46,6 +50,7 @@ pub const COLUMNS: [&str; 11] = [
     "limit_tc_over_dt",
     "beyond_limit",
     "blown_up",
+    "predicted_error",
 ];
 
 /// Read `scene_summary.csv`: an error naming the file and the missing column or bad value.
@@ -54,9 +59,9 @@ pub fn read(path: &Path) -> Result<Vec<Point>, String> {
     let mut r = csv::Reader::from_path(path).map_err(|e| failed(&e))?;
     let header = r.headers().map_err(|e| failed(&e))?.clone();
     let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| failed(&format!("no column '{name}'")));
-    let [obs, it, n, e, lo, hi, fl, wall, lim, beyond, blown] = COLUMNS.map(col);
-    let (obs, it, n, e, lo, hi, fl, wall, lim, beyond, blown) =
-        (obs?, it?, n?, e?, lo?, hi?, fl?, wall?, lim?, beyond?, blown?);
+    let [obs, it, n, e, lo, hi, fl, wall, lim, beyond, blown, pred] = COLUMNS.map(col);
+    let (obs, it, n, e, lo, hi, fl, wall, lim, beyond, blown, pred) =
+        (obs?, it?, n?, e?, lo?, hi?, fl?, wall?, lim?, beyond?, blown?, pred?);
     let mut out = Vec::new();
     for (line, rec) in r.records().enumerate() {
         let rec = rec.map_err(|e| failed(&e))?;
@@ -75,6 +80,7 @@ pub fn read(path: &Path) -> Result<Vec<Point>, String> {
             limit_steps_per_tc: num(lim)?,
             beyond_limit: at(beyond) == "true",
             blown_up: at(blown) != "0",
+            predicted: num(pred)?,
         });
     }
     Ok(out)
@@ -95,17 +101,23 @@ fn error_label(observable: &str) -> &'static str {
     super::scene::Observable::parse(observable).error_label()
 }
 
-/// An integrator's curve and markers; `x` picks the abscissa of a point. The reference run (error
-/// exactly 0) is left out.
+/// An integrator's curve (in the order of t_c/dt) and markers; `x` picks the abscissa of a point.
+/// The reference run (error exactly 0) is left out, and so are runs that blew up unless
+/// `with_blown_up` (their wall time is the time to the blow-up, not a cost).
 fn draw_points<'a, DB: DrawingBackend + 'a>(
     chart: &mut LogLog<'a, DB>,
     pts: &[&Point],
     it: Integrator,
     x: impl Fn(&Point) -> f64,
+    with_blown_up: bool,
 ) -> DrawResult {
     let c = colour(it);
-    let mut mine: Vec<&Point> = pts.iter().copied().filter(|p| p.integrator == it && p.error != 0.0).collect();
-    mine.sort_by(|a, b| x(a).total_cmp(&x(b)));
+    let mut mine: Vec<&Point> = pts
+        .iter()
+        .copied()
+        .filter(|p| p.integrator == it && p.error != 0.0 && (with_blown_up || !p.blown_up))
+        .collect();
+    mine.sort_by(|a, b| a.steps_per_tc.total_cmp(&b.steps_per_tc));
     draw_curve(chart, it, mine.iter().map(|p| (x(p), clamp(p.error))))?;
     let size = if it == Integrator::VelocityVerlet { 6 } else { 4 };
     for p in &mine {
@@ -139,7 +151,7 @@ fn y_range(pts: &[&Point]) -> std::ops::Range<f64> {
     let lo = pts
         .iter()
         .filter(|p| p.error != 0.0)
-        .flat_map(|p| [clamp(p.error), clamp(p.spread.0), clamp(p.floor)])
+        .flat_map(|p| [clamp(p.error), clamp(p.spread.0), clamp(p.floor), clamp(p.predicted)])
         .fold(CEIL, f64::min);
     (lo / 10.0).max(FLOOR * 0.5)..CEIL * 2.0
 }
@@ -177,7 +189,7 @@ fn draw_cost_panel<DB: DrawingBackend>(
     let mut chart = log_log_chart(area, &title, x_lo..x_hi, y.clone(), ("wall time of a run (s)", "error"))?;
     draw_floor(&mut chart, &pts, (x_lo, x_hi))?;
     for it in Integrator::ALL {
-        draw_points(&mut chart, &pts, it, |p| p.wall_seconds)?;
+        draw_points(&mut chart, &pts, it, |p| p.wall_seconds, false)?;
     }
     for (it, c) in limits.into_iter().filter(|&(_, c)| c > x_lo && c < x_hi) {
         chart
@@ -199,11 +211,18 @@ fn draw_steps_panel<DB: DrawingBackend>(
         return Ok(());
     }
     let y = y_range(&pts);
-    let title = format!("{observable} against t_c,min/dt; dashed: single-contact limits");
+    let title = format!("{observable} against t_c,min/dt; dotted: single-contact prediction");
     let mut chart = log_log_chart(area, &title, n_lo..n_hi, y.clone(), ("steps per collision t_c,min/dt", "error"))?;
     draw_floor(&mut chart, &pts, (n_lo, n_hi))?;
     for it in Integrator::ALL {
-        draw_points(&mut chart, &pts, it, |p| p.steps_per_tc)?;
+        draw_points(&mut chart, &pts, it, |p| p.steps_per_tc, true)?;
+        let mut model: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.integrator == it && p.predicted.is_finite())
+            .map(|p| (p.steps_per_tc, clamp(p.predicted)))
+            .collect();
+        model.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart.draw_series(DashedLineSeries::new(model, 2, 4, colour(it).stroke_width(2))).map_err(err)?;
         if let Some(n) = pts.iter().find(|p| p.integrator == it).map(|p| p.limit_steps_per_tc)
             && n > n_lo
             && n < n_hi
