@@ -573,23 +573,6 @@ fn find(runs: &[SceneRun], it: Integrator, n: f64, member: usize) -> Option<&Sce
     runs.iter().find(|r| r.integrator == it && r.steps_per_tc == n && r.member == member)
 }
 
-/// The columns of `scene_summary.csv` (the chart reads [`super::scene_chart::COLUMNS`] of them).
-pub const SUMMARY_COLUMNS: [&str; 13] = [
-    "observable",
-    "integrator",
-    "tc_over_dt",
-    "dt_s",
-    "error",
-    "spread_lo",
-    "spread_hi",
-    "chaos_floor",
-    "wall_s",
-    "limit_tc_over_dt",
-    "beyond_limit",
-    "blown_up",
-    "predicted_error",
-];
-
 /// Write `scene.csv` (every run and observable) and `scene_summary.csv` into `out`.
 pub fn write(out: &Path, sw: &SceneSweep, report: &SceneReport) -> Result<Vec<PathBuf>, String> {
     let header = ["observable", "integrator", "tc_over_dt", "dt_s", "member", "steps", "value", "wall_s", "blown_up"];
@@ -615,16 +598,17 @@ pub fn write(out: &Path, sw: &SceneSweep, report: &SceneReport) -> Result<Vec<Pa
         }
     }
     let runs = super::write_csv(out, "scene.csv", &header, rows)?;
+    // the chart's columns (in its order), then the time step
+    let header: Vec<&str> = super::scene_chart::COLUMNS.into_iter().chain(["dt_s"]).collect();
     let summary = super::write_csv(
         out,
         "scene_summary.csv",
-        &SUMMARY_COLUMNS,
+        &header,
         report.summary.iter().map(|s| {
             vec![
                 s.observable.clone(),
                 s.integrator.to_string(),
                 s.steps_per_tc.to_string(),
-                format!("{:e}", s.dt),
                 format!("{:e}", s.error),
                 format!("{:e}", s.spread.0),
                 format!("{:e}", s.spread.1),
@@ -634,6 +618,7 @@ pub fn write(out: &Path, sw: &SceneSweep, report: &SceneReport) -> Result<Vec<Pa
                 (s.steps_per_tc < s.limit_steps_per_tc).to_string(),
                 s.blown_up.to_string(),
                 format!("{:e}", s.predicted),
+                format!("{:e}", s.dt),
             ]
         }),
     )?;

@@ -1,6 +1,6 @@
 //! The chart of `dem study --scene` (the study's style: PNG and SVG, one curve per integrator),
-//! drawn from `scene_summary.csv` alone, by column name ([`super::scene::SUMMARY_COLUMNS`]), so a
-//! committed CSV redraws it. One panel per observable: error against the wall time of a run;
+//! drawn from `scene_summary.csv` alone, by column name ([`COLUMNS`]), so the chart shows what the
+//! CSV holds. One panel per observable: error against the wall time of a run;
 //! filled markers within the advisor's single-contact stability limit, hollow beyond it, a cross
 //! at the top for a run that blew up; a vertical bar from the lowest to the highest ensemble
 //! member's error; the chaos floor as a grey dashed line; and a dashed vertical line in the
