@@ -723,3 +723,47 @@ pub fn write_stability(out: &Path, rows: &[StableDt], coordination: f64) -> Resu
         }),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn observables_are_defaults_ene_columns_or_functions() {
+        assert_eq!(Observable::parse("kinetic_energy"), Observable::KineticEnergy);
+        assert_eq!(Observable::parse("traKineticEnergy"), Observable::Ene(2));
+        assert_eq!(Observable::parse("8"), Observable::Ene(7), "gnuplot's column numbers count from 1");
+        assert_eq!(Observable::parse("flow_rate"), Observable::Function("flow_rate".into()));
+        for o in Observable::DEFAULTS {
+            assert_eq!(Observable::parse(&o.name()), o);
+        }
+    }
+
+    #[test]
+    fn the_window_samples_the_end_of_the_run() {
+        let mut sw = SceneSweep::new(1.0);
+        sw.samples = 4;
+        sw.window = 0.5;
+        assert_eq!(sw.sample_steps(100), vec![50, 63, 75, 88, 100]);
+        sw.window = 0.0;
+        assert_eq!(sw.sample_steps(100), vec![100]);
+        sw.window = 1.5;
+        assert!(sw.check().unwrap_err().contains("window"));
+    }
+
+    #[test]
+    fn ensemble_members_differ_by_the_perturbation_only() {
+        let mut sim = super::super::free_fall::scene(Integrator::VelocityVerlet, 50.0);
+        sim.add_particle(&super::super::particle(Vec3::new(0.1, 0.0, 0.0), Vec3::zeros(), 0.005)).unwrap();
+        let a = member_state(&sim, 0, Integrator::Gear5, 1e-4, 1.0);
+        let b = member_state(&sim, 1, Integrator::Gear5, 1e-4, 1.0);
+        let c = member_state(&sim, 1, Integrator::Gear5, 1e-4, 1.0);
+        assert_eq!(a.particles.pos, sim.particles.pos, "member 0 is the initial state");
+        assert_eq!(b.particles.pos, c.particles.pos, "a member is reproducible");
+        for (x, y) in b.particles.pos.iter().zip(&sim.particles.pos) {
+            let d = x - y;
+            assert!(d.norm() > 0.0 && d.amax() <= PERTURBATION * 0.005, "{d:?}");
+        }
+        assert_eq!((a.integrator, a.time_step, a.allow_unstable), (Integrator::Gear5, 1e-4, true));
+    }
+}
