@@ -128,6 +128,10 @@ fn the_scene_csv_has_the_columns_the_chart_draws() {
         assert!(dir.path().join(f).metadata().unwrap().len() > 1000, "{f}");
     }
     assert!(std::fs::read(dir.path().join("scene.png")).unwrap().starts_with(b"\x89PNG"));
+    // the chart is drawn from the CSV alone: --redraw draws it again
+    std::fs::remove_file(dir.path().join("scene.png")).unwrap();
+    Command::cargo_bin("dem").unwrap().args(["study", "--redraw", "--out"]).arg(dir.path()).assert().success();
+    assert!(std::fs::read(dir.path().join("scene.png")).unwrap().starts_with(b"\x89PNG"));
     // a summary without a column the chart needs is a clear error
     let broken = dir.path().join("broken.csv");
     std::fs::write(&broken, header.replace("chaos_floor", "floor") + "\n").unwrap();

@@ -72,6 +72,10 @@ pub struct StudyArgs {
     /// Worker threads for the force loop (default: all cores)
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// Redraw scene.png / scene.svg in --out from its scene_summary.csv (no runs); --scene names
+    /// the scene in the title
+    #[arg(long)]
+    pub redraw: bool,
 }
 
 /// A scene loaded from a script: its callbacks run in every step, its functions are observables.
@@ -138,6 +142,14 @@ pub fn main(args: StudyArgs) -> i32 {
 }
 
 fn execute(args: &StudyArgs) -> Result<(), Failure> {
+    if args.redraw {
+        let name = args.scene.clone().unwrap_or_else(|| args.out.display().to_string());
+        let files =
+            study::scene_chart::draw(&args.out, &args.out.join("scene_summary.csv"), &name).map_err(Failure::run)?;
+        let names: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
+        eprintln!("wrote {}", names.join(", "));
+        return Ok(());
+    }
     if let Some(scene) = &args.scene {
         return super::run::in_pool(args.threads, || execute_scene(args, scene))?;
     }

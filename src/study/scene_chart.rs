@@ -165,8 +165,11 @@ fn draw_cost_panel<DB: DrawingBackend>(
     let mut limits = Vec::new();
     let (mut x_lo, mut x_hi) = (f64::INFINITY, 0.0f64);
     for it in Integrator::ALL {
-        let curve: Vec<(f64, f64)> =
-            pts.iter().filter(|p| p.integrator == it).map(|p| (p.steps_per_tc, p.wall_seconds)).collect();
+        let curve: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.integrator == it && !p.blown_up)
+            .map(|p| (p.steps_per_tc, p.wall_seconds))
+            .collect();
         for &(_, c) in &curve {
             x_lo = x_lo.min(c);
             x_hi = x_hi.max(c);
