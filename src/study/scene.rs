@@ -459,11 +459,17 @@ pub fn sweep(scene: &mut dyn Scene, sw: &SceneSweep, mut progress: impl FnMut(&s
     let advice = advisor::advise(&initial);
     let (tc_min, _) = advice.tc_min.ok_or("the scene has no collision time (no particles, or overdamped contacts)")?;
     let coordination = contacts_per_particle(&initial);
-    let limit = |it: Integrator| {
-        let mut s = initial.clone();
-        s.integrator = it;
-        advisor::advise(&s).limit.map_or(0.0, |l| if l.dt > 0.0 { tc_min / l.dt } else { f64::INFINITY })
-    };
+    let limits: Vec<(Integrator, f64)> = sw
+        .integrators
+        .iter()
+        .map(|&it| {
+            let mut s = initial.clone();
+            s.integrator = it;
+            let dt = advisor::stable_dt(&s).unwrap_or(f64::INFINITY);
+            (it, if dt > 0.0 { tc_min / dt } else { f64::INFINITY })
+        })
+        .collect();
+    let limit = |it: Integrator| limits.iter().find(|l| l.0 == it).map_or(0.0, |l| l.1);
     // the shortest contact's damping and friction, for the single-contact model's prediction
     let (zeta, friction) = advice.tc_min.map_or((0.0, false), |(_, i)| {
         let c = &advice.contacts[i];
@@ -749,6 +755,24 @@ mod tests {
         assert_eq!(sw.sample_steps(100), vec![100]);
         sw.window = 1.5;
         assert!(sw.check().unwrap_err().contains("window"));
+    }
+
+    #[test]
+    fn a_scene_built_in_rust_sweeps_like_the_study() {
+        let sim = super::super::free_fall::scene(Integrator::VelocityVerlet, 50.0);
+        let mut scene = PlainScene(RefCell::new(sim));
+        let mut sw = SceneSweep::new(super::super::free_fall::DURATION * super::super::TC);
+        sw.steps_per_tc = vec![10.0, 100.0];
+        sw.integrators = vec![Integrator::ExplicitEuler];
+        (sw.window, sw.ensemble, sw.observables) = (0.0, 1, vec![Observable::CenterOfMass]);
+        let report = sweep(&mut scene, &sw, |_| {}).unwrap();
+        // the scene's t_c,min is its species' (258.5 N/m: 4.9988 ms), not the study's 5 ms
+        let n = super::super::TC / report.tc_min * 10.0;
+        let study = super::super::free_fall::run(Integrator::ExplicitEuler, n).measurements[0].value;
+        let run = report.runs.iter().find(|r| r.integrator == Integrator::ExplicitEuler && r.steps_per_tc == 10.0);
+        let fall = -run.unwrap().values[0][2];
+        assert!((fall / study - 1.0).abs() < 1e-12, "{fall} vs {study}");
+        assert!(scene.function("f").unwrap_err().contains("no function f(sim)"));
     }
 
     #[test]
