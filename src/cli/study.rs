@@ -8,6 +8,7 @@
 
 use super::run::Failure;
 use crate::error::Result as DemResult;
+use crate::integrator::Integrator;
 use crate::script::ScriptHost;
 use crate::simulation::Simulation;
 use crate::study::scene::{self, Observable, Scene, SceneSweep};
@@ -60,9 +61,10 @@ pub struct StudyArgs {
     /// initial state, see --stability-steps)
     #[arg(long)]
     pub stability: bool,
-    /// Simulated time of each run of the stability bisection, in steps of the single-contact limit
-    #[arg(long, value_name = "N", default_value_t = 2000)]
-    pub stability_steps: u64,
+    /// Simulated time of each run of the stability bisection, s (default: 2000 steps of velocity
+    /// Verlet's single-contact limit on the scene)
+    #[arg(long, value_name = "T")]
+    pub stability_time: Option<f64>,
     /// Override a top-level constant of the scene's script (repeatable), e.g. --set n=2000
     #[arg(long = "set", value_name = "NAME=VALUE", value_parser = super::parse_assignment)]
     pub set: Vec<(String, String)>,
@@ -271,12 +273,21 @@ fn execute_scene(args: &StudyArgs, name: &str) -> Result<(), Failure> {
     }
     if args.stability {
         let mut rows = Vec::new();
+        let duration = match args.stability_time {
+            Some(t) if t > 0.0 && t.is_finite() => t,
+            Some(t) => return Err(Failure::script(format!("--stability-time must be positive, got {t}"))),
+            None => {
+                let mut s = sc.simulation().borrow().clone();
+                s.integrator = Integrator::VelocityVerlet;
+                2000.0 * crate::advisor::stable_dt(&s).unwrap_or(s.time_step)
+            }
+        };
         eprintln!(
-            "largest stable dt over {} steps of the single-contact limit (the advisor's), {:.2} contacts per particle:",
-            args.stability_steps, report.coordination
+            "largest stable dt over {duration:.4e} s simulated (against the advisor's single-contact limit), {:.2} contacts per particle:",
+            report.coordination
         );
         for it in &sw.integrators {
-            let r = scene::largest_stable(&mut sc, *it, args.stability_steps, 0.01).map_err(Failure::run)?;
+            let r = scene::largest_stable(&mut sc, *it, duration, 0.01).map_err(Failure::run)?;
             eprintln!(
                 "  {:<17} measured {}{:.4e} s, single contact {:.4e} s: {:.3} of it",
                 it.as_str(),

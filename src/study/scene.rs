@@ -650,14 +650,19 @@ fn kinetic(s: &Simulation) -> f64 {
     e.kinetic + e.rotational
 }
 
-/// Bisect the largest dt at which `it` runs the scene's initial state for `steps` steps of the
-/// single-contact limit dt_1 (the same simulated time T = steps·dt_1 at every dt) without
-/// blowing up, to a relative `tolerance`, between 0.25 and 4 dt_1. A probe is unstable when the
-/// blow-up check stops it or when its final kinetic energy exceeds 10 × the larger of the initial
-/// one and that of the probe at 0.25 dt_1 (the time loop's blow-up check alone allows speeds up
-/// to 100 × r ω, far beyond a granular flow's). An instability too slow to grow tenfold within T
-/// counts as stable: the answer is an upper bound, sharp when the instability grows fast.
-pub fn largest_stable(scene: &mut dyn Scene, it: Integrator, steps: u64, tolerance: f64) -> Result<StableDt, String> {
+/// Bisect the largest dt at which `it` runs the scene's initial state for the simulated time
+/// `duration` without blowing up, to a relative `tolerance`, between 0.25 and 4 times the
+/// single-contact limit dt₁. A probe is unstable when the blow-up check stops it or when its final
+/// kinetic energy exceeds 10 × the larger of the initial one and that of the probe at 0.25 dt₁
+/// (the time loop's blow-up check alone allows speeds up to 100 × r ω, far beyond a granular
+/// flow's). An instability too slow to grow tenfold within `duration` counts as stable: the
+/// answer is an upper bound, sharp when the instability grows fast.
+pub fn largest_stable(
+    scene: &mut dyn Scene,
+    it: Integrator,
+    duration: f64,
+    tolerance: f64,
+) -> Result<StableDt, String> {
     let initial = {
         let mut s = scene.simulation().borrow_mut();
         s.prepare().map_err(|e| e.to_string())?;
@@ -670,7 +675,6 @@ pub fn largest_stable(scene: &mut dyn Scene, it: Integrator, steps: u64, toleran
         advisor::stable_dt(&s).ok_or("the scene has no contact to limit dt")?
     };
     let reference = if single > 0.0 { single } else { initial.time_step };
-    let duration = steps as f64 * reference;
     // the final kinetic energy of a probe at dt, or None if it blew up
     let mut probe = |dt: f64| -> Result<Option<f64>, String> {
         *scene.simulation().borrow_mut() = member_state(&initial, 0, it, dt, duration);
