@@ -11,8 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// The Rhai script (e.g. scripts/tutorial1.rhai)
-    pub script: PathBuf,
+    /// The Rhai script (e.g. scripts/tutorial1.rhai); with --restart, the one the restart file
+    /// records if left out
+    pub script: Option<PathBuf>,
     #[command(flatten)]
     pub opts: ScriptOptions,
     /// Final time (overrides the script's sim.time_max)
@@ -63,13 +64,47 @@ fn stop_flag() -> Arc<AtomicBool> {
 }
 
 pub fn main(args: RunArgs) -> i32 {
+    #[cfg(feature = "mpi")]
+    let universe = crate::mpi::start();
     match in_pool(args.threads, || execute(&args)).and_then(|r| r) {
         Ok(()) => 0,
         Err(e) => {
+            #[cfg(feature = "mpi")]
+            if let Some(u) = &universe {
+                use mpi::topology::Communicator;
+                let w = u.world();
+                // every rank stopped together at an interrupt: rank 0 tells
+                if e.code() == 130 {
+                    if w.rank() == 0 {
+                        eprintln!("{e}");
+                    }
+                    return e.code();
+                }
+                // the other ranks may wait for this one: stop them all
+                eprintln!("rank {} of {}: {e}", w.rank(), w.size());
+                crate::mpi::Decomposition::abort(e.code());
+            }
             eprintln!("{e}");
             e.code()
         }
     }
+}
+
+/// Whether this process is one of several MPI ranks (then rank 0 alone reports and writes).
+fn decomposed() -> bool {
+    #[cfg(feature = "mpi")]
+    return crate::mpi::Decomposition::launched();
+    #[cfg(not(feature = "mpi"))]
+    false
+}
+
+/// Whether this process reports: a serial run, or rank 0 of a decomposed one.
+fn reports() -> bool {
+    #[cfg(feature = "mpi")]
+    if decomposed() {
+        return crate::mpi::Decomposition::writes();
+    }
+    true
 }
 
 /// An error with the exit code it maps to (2: script or usage, 1: run).
@@ -139,6 +174,7 @@ pub fn load(
         .map_err(|e| Failure::run(format!("cannot create the output directory {}: {e}", out.display())))?;
     let limits = Limits { max_operations: opts.max_ops, ..Limits::default() };
     let mut host = ScriptHost::load_file(script, &out, &opts.set, limits).map_err(Failure::script)?;
+    let origin = crate::io::read_text(script).ok().map(|text| crate::simulation::ScriptOrigin::new(script, &text));
     {
         let mut s = host.simulation().borrow_mut();
         if let Some(t) = tmax {
@@ -163,6 +199,20 @@ pub fn load(
     }
     if let Some(r) = restart {
         let loaded = crate::io::restart::read_file(r).map_err(Failure::run)?;
+        if let (Some(was), Some(now)) = (&loaded.script, &origin)
+            && reports()
+        {
+            if was.path != now.path {
+                eprintln!(
+                    "warning: {} was written by the script {}, and continues with {}",
+                    r.display(),
+                    was.path.display(),
+                    now.path.display()
+                );
+            } else if was.hash != now.hash {
+                eprintln!("warning: the script {} has changed since {} was written", now.path.display(), r.display());
+            }
+        }
         let mut s = host.simulation().borrow_mut();
         let t_max = tmax.unwrap_or(loaded.time_max);
         *s = loaded;
@@ -170,21 +220,46 @@ pub fn load(
     } else {
         host.call("setup_initial_conditions").map_err(Failure::script)?;
     }
+    host.simulation().borrow_mut().script = origin;
     Ok(host)
 }
 
+/// The script of a run: the one given, or the one the restart file records.
+fn script_of(args: &RunArgs) -> Result<PathBuf, Failure> {
+    if let Some(s) = &args.script {
+        return Ok(s.clone());
+    }
+    let Some(r) = &args.restart else {
+        return Err(Failure::script(
+            "give the script to run (dem run SCRIPT), or a restart file (dem run --restart FILE)",
+        ));
+    };
+    let loaded = crate::io::restart::read_file(r).map_err(Failure::run)?;
+    loaded.script.map(|o| o.path).ok_or_else(|| {
+        Failure::script(format!(
+            "{} does not record the script it came from: give it (dem run SCRIPT --restart {})",
+            r.display(),
+            r.display()
+        ))
+    })
+}
+
 fn execute(args: &RunArgs) -> Result<(), Failure> {
-    let mut host = load(&args.script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
+    if !reports() {
+        crate::script::silence_prints();
+    }
+    let script = script_of(args)?;
+    let mut host = load(&script, &args.opts, args.tmax, args.dt, args.save_count, args.restart.as_deref())?;
     let out = host.out_dir();
     let mut writer = OutputWriter::new(&out).appending(args.restart.is_some());
-    if args.restart.is_some() {
+    if args.restart.is_some() && reports() {
         // continue the files of the run, cut back to where the restart file was written
         writer.resume(&mut host.simulation().borrow_mut()).map_err(Failure::run)?;
         for note in writer.take_notes() {
             eprintln!("note: {note}");
         }
     }
-    let show = !args.quiet;
+    let show = !args.quiet && reports();
     {
         let mut s = host.simulation().borrow_mut();
         if args.allow_unstable {
@@ -224,11 +299,16 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
             }
         }
         if let Some(w) = advice.warning()
+            && reports()
             && (s.allow_unstable || advice.verdict() != crate::advisor::Verdict::Unstable)
         {
             eprintln!("{w}");
         }
         crate::advisor::check_time_step(&s).map_err(Failure::run)?;
+    }
+    if decomposed() {
+        #[cfg(feature = "mpi")]
+        crate::mpi::Decomposition::attach(&mut host.simulation().borrow_mut()).map_err(Failure::run)?;
     }
     let (t0, t_end, dt) = {
         let s = host.simulation().borrow();
@@ -248,7 +328,7 @@ fn execute(args: &RunArgs) -> Result<(), Failure> {
         Err(e) => return Err(run_failure(&e, &writer, &host, args)),
     };
     if let Some(path) = &summary.interrupted {
-        return Err(interrupted(&sim.borrow(), path, args));
+        return Err(interrupted(&sim.borrow(), path, &script));
     }
     host.call("after_solve").map_err(Failure::script)?;
     if show {
@@ -288,13 +368,13 @@ fn run_failure(e: &crate::error::Error, writer: &OutputWriter, host: &ScriptHost
 }
 
 /// A run stopped by Ctrl-C or SIGTERM, with the restart file it wrote and how to continue.
-fn interrupted(sim: &crate::simulation::Simulation, restart: &Path, args: &RunArgs) -> Failure {
+fn interrupted(sim: &crate::simulation::Simulation, restart: &Path, script: &Path) -> Failure {
     Failure {
         message: format!(
-            "interrupted at t = {} (step {}): wrote {p}; dem run {} --restart {p} continues the run",
+            "interrupted at t = {} (step {}): wrote {p}; dem run {} --restart {p} (or dem run --restart {p}) continues the run",
             sim.time,
             sim.steps,
-            args.script.display(),
+            script.display(),
             p = restart.display()
         ),
         code: 130,
