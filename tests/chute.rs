@@ -158,7 +158,7 @@ fn bench_chute_develops_the_flow_once_and_reuses_it() {
         .unwrap_or_else(|| panic!("{table}"))
         .split_whitespace()
         .collect();
-    assert_eq!((row[1], row[4]), ("300", "50"), "{table}");
+    assert_eq!((row[1], row[3]), ("300", "50"), "{table}");
     let (table2, log2) = bench();
     assert!(log2.contains("the developed state of examples/chute.rhai from"), "{log2}");
     assert!(!log2.contains("developing the flow"), "{log2}");
