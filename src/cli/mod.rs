@@ -30,8 +30,8 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Time the benchmark scenes (settle-N, tutorial 11) and report speed and memory.
     Bench(bench::BenchArgs),
-    /// Speed against accuracy of every integrator on cases with closed forms; stability limits;
-    /// writes CSV files and a chart
+    /// Speed against accuracy of every integrator on cases with closed forms, or on a scene
+    /// (--scene); stability limits; writes CSV files and a chart
     Study(study::StudyArgs),
 }
 

@@ -58,7 +58,7 @@ pub struct StudyArgs {
     #[arg(long, value_name = "F", default_value_t = 0.5)]
     pub window: f64,
     /// Also bisect the largest stable dt of every integrator on the scene (runs from the
-    /// initial state, see --stability-steps)
+    /// initial state, see --stability-time)
     #[arg(long)]
     pub stability: bool,
     /// Simulated time of each run of the stability bisection, s (default: 2000 steps of velocity
