@@ -52,6 +52,12 @@ pub trait Domain: Send + Sync {
     fn make_whole(&mut self, sim: &mut Simulation);
 }
 
+/// Whether this process is one of several ranks `mpirun` started (Open MPI's or a PMI
+/// launcher's environment says so); a build without the `mpi` feature refuses to run as one.
+pub fn launched_by_mpirun() -> bool {
+    std::env::var("OMPI_COMM_WORLD_SIZE").or_else(|_| std::env::var("PMI_SIZE")).is_ok_and(|s| s != "1")
+}
+
 /// The optional domain of a [`Simulation`]. A copy of a simulation (for a background save, a
 /// study) is a serial scene: it has none.
 #[derive(Default)]

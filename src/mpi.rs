@@ -405,7 +405,7 @@ pub struct Decomposition {
 impl Decomposition {
     /// Whether this process runs under `mpirun` with more than one rank.
     pub fn launched() -> bool {
-        std::env::var("OMPI_COMM_WORLD_SIZE").or_else(|_| std::env::var("PMI_SIZE")).is_ok_and(|s| s != "1")
+        crate::domain::launched_by_mpirun()
     }
 
     /// Make `sim` (the whole scene, the same on every rank) this rank's part of it; the cut into

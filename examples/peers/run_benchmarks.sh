@@ -48,9 +48,11 @@ trap 'rm -rf "$work"' EXIT
 cd "$work"
 
 codes=(dem lammps liggghts)
+# DEM_MPI=PATH: a dem built with `--features mpi`, run on 1 and 2 ranks of one thread each too
+[ -z "${DEM_MPI:-}" ] || codes=(dem dem-mpi lammps liggghts)
 ranks=(1 2)
-label() { case "$1" in dem) echo dem ;; lammps) echo LAMMPS ;; liggghts) echo LIGGGHTS ;; esac; }
-exe_of() { case "$1" in dem) echo "$dem" ;; lammps) echo lmp ;; liggghts) echo liggghts ;; esac; }
+label() { case "$1" in dem) echo dem ;; dem-mpi) echo "dem (MPI)" ;; lammps) echo LAMMPS ;; liggghts) echo LIGGGHTS ;; esac; }
+exe_of() { case "$1" in dem) echo "$dem" ;; dem-mpi) echo "${DEM_MPI:-}" ;; lammps) echo lmp ;; liggghts) echo liggghts ;; esac; }
 installed() { command -v "$(exe_of "$1")" >/dev/null 2>&1; }
 mpi=(mpirun)
 [ "$(id -u)" != 0 ] || mpi+=(--allow-run-as-root)
@@ -91,8 +93,10 @@ run_one() {
     local code=$1 r=$2 scene=$3 n s out
     n=$(n_of "$scene")
     s=$(steps_of)
-    if [ "$code" = dem ]; then
-        out=$("$dem" bench "$scene" --threads "$r" --model-steps 0 --cache "$cache" ${steps:+--steps "$steps"} 2>&1) || return 0
+    if [ "$code" = dem ] || [ "$code" = dem-mpi ]; then
+        local layout=(--threads "$r")
+        [ "$code" = dem ] || layout=(--threads 1 --ranks "$r")
+        out=$("$(exe_of "$code")" bench "$scene" "${layout[@]}" --model-steps 0 --cache "$cache" ${steps:+--steps "$steps"} 2>&1) || return 0
         # the table's row: scene particles threads steps wall M-ps/s ns/ps contacts/p ...; the log's
         # "final kinetic energy E J (rotational R J), mean z Z m"
         echo "$out" | awk -v scene="$scene" '
@@ -129,6 +133,8 @@ for round in $(seq 1 "$repeat"); do
             installed "$code" || continue
             for r in "${ranks[@]}"; do
                 [ "$code" = dem ] || [ "$r" = 1 ] || command -v mpirun >/dev/null || continue
+                # the MPI build on one rank is the serial run: measured as dem already
+                [ "$code" != dem-mpi ] || [ "$r" != 1 ] || continue
                 line=$(run_one "$code" "$r" "$scene")
                 echo "  $scene $code $r: ${line:-failed} (load $(cut -d' ' -f1 /proc/loadavg))" >&2
                 [ -z "$line" ] || echo "$line" >> "res/$scene.$code.$r"
@@ -148,7 +154,11 @@ speedup() {
         awk '{ v[NR] = $1 } END { if (NR) printf "%.2f", v[int((NR + 1) / 2)] }'
 }
 ranks_label() {
-    if [ "$1" = dem ]; then echo "$2 thread$([ "$2" = 1 ] || echo s)"; else echo "$2 process$([ "$2" = 1 ] || echo es)"; fi
+    case "$1" in
+        dem) echo "$2 thread$([ "$2" = 1 ] || echo s)" ;;
+        dem-mpi) echo "$2 ranks × 1 thread" ;;
+        *) echo "$2 process$([ "$2" = 1 ] || echo es)" ;;
+    esac
 }
 
 rev=$(cd "$root" && git rev-parse --short HEAD 2>/dev/null || echo unknown)
@@ -171,13 +181,15 @@ for family in settle chute; do
             continue
         fi
         for r in "${ranks[@]}"; do
+            # the MPI build's one rank is dem's one thread
+            [ "$code" != dem-mpi ] || [ "$r" != 1 ] || continue
             row="| $(label "$code"), $(ranks_label "$code" "$r") |"
             for scene in "${list[@]}"; do
                 f="res/$scene.$code.$r"
                 m=$(median "$f" 1 || true)
                 cell="${m:-–}"
                 if [ "$r" != 1 ] && [ -n "$m" ]; then
-                    x=$(speedup "res/$scene.$code.1" "$f")
+                    x=$(speedup "res/$scene.${code%-mpi}.1" "$f")
                     [ -z "$x" ] || cell="$cell (${x}×)"
                 fi
                 row="$row $cell |"
@@ -208,7 +220,7 @@ for family in settle chute; do
     for scene in "${list[@]}"; do
         for code in "${codes[@]}"; do
             installed "$code" || continue
-            a="res/$scene.$code.1"; b="res/$scene.$code.2"
+            a="res/$scene.${code%-mpi}.1"; b="res/$scene.$code.2"
             col() { local x y; x=$([ -s "$a" ] && tail -1 "$a" | awk -v c="$1" '{ print $c }'); y=$([ -s "$b" ] && tail -1 "$b" | awk -v c="$1" '{ print $c }'); echo "${x:-–} / ${y:-–}"; }
             z=$([ -s "$a" ] && tail -1 "$a" | awk '{ print $5 }')
             echo "| $scene | $(label "$code") | $(col 2) | $(col 3) | $(col 4) | ${z:-–} |"

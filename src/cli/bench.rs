@@ -463,6 +463,10 @@ pub fn main(args: BenchArgs) -> i32 {
 }
 
 fn bench(args: &BenchArgs) -> i32 {
+    if let Err(e) = super::run::refuse_ranks_without_mpi() {
+        eprintln!("{e}");
+        return e.code();
+    }
     if args.child {
         let Some(scene) = args.scenes.first() else {
             eprintln!("--child needs a scene");
@@ -495,6 +499,10 @@ fn bench(args: &BenchArgs) -> i32 {
     let ranks: Vec<usize> = if args.ranks.is_empty() { vec![1] } else { args.ranks.clone() };
     if ranks.contains(&0) {
         eprintln!("--ranks must be at least 1");
+        return 2;
+    }
+    if !cfg!(feature = "mpi") && ranks.iter().any(|&r| r > 1) {
+        eprintln!("--ranks needs a dem built with MPI: cargo build --release --features mpi");
         return 2;
     }
     // every (threads, ranks) configuration, ranks varying fastest

@@ -92,10 +92,18 @@ pub fn main(args: RunArgs) -> i32 {
 
 /// Whether this process is one of several MPI ranks (then rank 0 alone reports and writes).
 fn decomposed() -> bool {
-    #[cfg(feature = "mpi")]
-    return crate::mpi::Decomposition::launched();
-    #[cfg(not(feature = "mpi"))]
-    false
+    cfg!(feature = "mpi") && crate::domain::launched_by_mpirun()
+}
+
+/// A build without MPI started as several ranks would run the scene that many times into the
+/// same files: refused.
+pub(super) fn refuse_ranks_without_mpi() -> Result<(), Failure> {
+    if !cfg!(feature = "mpi") && crate::domain::launched_by_mpirun() {
+        return Err(Failure::script(
+            "this dem was built without MPI, and mpirun started it as several ranks: build it with `cargo build --release --features mpi`",
+        ));
+    }
+    Ok(())
 }
 
 /// Whether this process reports: a serial run, or rank 0 of a decomposed one.
@@ -245,6 +253,7 @@ fn script_of(args: &RunArgs) -> Result<PathBuf, Failure> {
 }
 
 fn execute(args: &RunArgs) -> Result<(), Failure> {
+    refuse_ranks_without_mpi()?;
     if !reports() {
         crate::script::silence_prints();
     }
