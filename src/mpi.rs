@@ -267,8 +267,8 @@ impl Message {
     }
 }
 
-/// The grid of bricks: per axis its cuts (d + 1 values, −∞ and +∞ at the ends) and, for a
-/// periodic axis, its interval.
+/// The grid of bricks: per axis its cuts (d + 1 values: −∞ and +∞ at the ends, or a periodic
+/// axis' interval) and, for a periodic axis, that interval.
 #[derive(Clone, Debug)]
 struct Bricks {
     dims: [usize; 3],
@@ -327,8 +327,11 @@ impl Bricks {
 }
 
 /// The factorisation d₀ d₁ d₂ = k with the least cut area in a box of sides `size` (cuts of a
-/// periodic axis wrap around: d of them, else d − 1); flat axes (size 0) are not cut.
-fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
+/// periodic axis wrap around: d of them, else d − 1); flat axes (size 0) are not cut. A cut
+/// across gravity counts up to [`ALONG_GRAVITY`] times its area: particles fall and flow across
+/// it (settling, a chute, a hopper), and the bricks' loads drift apart.
+fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3], gravity: Vec3) -> [usize; 3] {
+    let g = gravity.norm();
     let mut best = ([k, 1, 1], f64::INFINITY);
     for d0 in (1..=k).filter(|d| k.is_multiple_of(*d)) {
         for d1 in (1..=k / d0).filter(|d| (k / d0).is_multiple_of(*d)) {
@@ -339,7 +342,11 @@ fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
                     area = f64::INFINITY;
                 }
                 let cuts = if periodic[a] && d[a] > 1 { d[a] } else { d[a] - 1 } as f64;
-                area += cuts * size[(a + 1) % 3].max(f64::MIN_POSITIVE) * size[(a + 2) % 3].max(f64::MIN_POSITIVE);
+                let along = if g > 0.0 { 1.0 + (ALONG_GRAVITY - 1.0) * gravity[a].abs() / g } else { 1.0 };
+                area += cuts
+                    * along
+                    * size[(a + 1) % 3].max(f64::MIN_POSITIVE)
+                    * size[(a + 2) % 3].max(f64::MIN_POSITIVE);
             }
             if area < best.1 {
                 best = (d, area);
@@ -349,6 +356,8 @@ fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3]) -> [usize; 3] {
     best.0
 }
 
+/// The weight of a cut across gravity against one along it.
+const ALONG_GRAVITY: f64 = 4.0;
 /// Most coordinates per axis a rank contributes to the cut quantiles.
 const CUT_SAMPLES: usize = 1 << 14;
 /// The work of a particle's own passes, and of a touching pair, in units of a candidate pair's
@@ -503,7 +512,7 @@ impl Decomposition {
         }
         let (lo, hi) = self.box_over_ranks(lo, hi);
         let size = [0, 1, 2].map(|a| period[a].map_or((hi[a] - lo[a]).max(0.0), |(l, h)| h - l));
-        let dims = brick_dims(self.size, size, period.map(|q| q.is_some()));
+        let dims = brick_dims(self.size, size, period.map(|q| q.is_some()), sim.gravity);
         let owned: Vec<usize> = self.owned().collect();
         let stride = owned.len().div_ceil(CUT_SAMPLES).max(1);
         let cuts = [0, 1, 2].map(|a| {
@@ -516,7 +525,9 @@ impl Decomposition {
             let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
             sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
             let total: f64 = sample.iter().map(|w| w[1]).sum();
-            let mut c = vec![f64::NEG_INFINITY];
+            // the outer faces: a periodic axis' interval (its images lie beyond), else open
+            let (first, last) = period[a].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+            let mut c = vec![first];
             let (mut at, mut sum) = (0, 0.0);
             for t in 1..dims[a] {
                 while at < sample.len() && sum + sample[at][1] <= total * t as f64 / dims[a] as f64 {
@@ -525,7 +536,7 @@ impl Decomposition {
                 }
                 c.push(sample.get(at).map_or(0.0, |w| w[0]));
             }
-            c.push(f64::INFINITY);
+            c.push(last);
             c
         });
         Bricks { dims, cuts, period }
