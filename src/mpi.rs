@@ -189,6 +189,75 @@ fn particles_from(records: &[Record], ghost: &[bool], spin: bool, id_bound: usiz
     p
 }
 
+/// The particles of `old` at the slots `keep` (in key order; `true`: as a ghost) merged by key
+/// with `arrived` (sorted by key): the new storage, its keys and its ghost flags. Ghosts have
+/// inverse mass and inertia 0.
+fn merge_particles(
+    old: &Particles,
+    keys: &[u64],
+    keep: &[(usize, bool)],
+    arrived: &[(Record, bool)],
+    id_bound: usize,
+) -> (Particles, Vec<u64>, Vec<bool>) {
+    let n = keep.len() + arrived.len();
+    // the rotational state is stored if it was here, or if a particle that arrived has one
+    let idle = |w: &[f64]| w[8..11].iter().chain(&w[18..21]).all(|&x| x == 0.0) && w[11..15] == [1.0, 0.0, 0.0, 0.0];
+    let spin = old.spin_stored() || arrived.iter().any(|(r, _)| !idle(r.0));
+    let bound = arrived.iter().map(|(r, _)| unword(r.0[1]) as usize + 1).max().unwrap_or(0).max(id_bound);
+    let mut p = Particles { index_of: vec![u32::MAX; bound.max(old.index_of.len())], ..Default::default() };
+    let (mut key, mut ghost) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for v in [&mut p.pos, &mut p.vel, &mut p.force] {
+        v.reserve_exact(n);
+    }
+    let (mut a, mut b) = (0, 0);
+    while a < keep.len() || b < arrived.len() {
+        let take_old = b == arrived.len() || (a < keep.len() && keys[keep[a].0] < arrived[b].0.key());
+        let g = if take_old { keep[a].1 } else { arrived[b].1 };
+        if take_old {
+            let i = keep[a].0;
+            a += 1;
+            key.push(keys[i]);
+            p.id.push(old.id[i]);
+            p.pos.push(old.pos[i]);
+            p.vel.push(old.vel[i]);
+            p.force.push(old.force[i]);
+            if spin {
+                p.ang_vel.push(old.angular_velocity_of(i));
+                p.torque.push(old.torque_of(i));
+                p.orientation.push(old.orientation_of(i));
+            }
+            p.radius.push(old.radius[i]);
+            p.species.push(old.species[i]);
+            p.mass.push(old.mass[i]);
+            p.inv_mass.push(if g { 0.0 } else { old.inv_mass[i] });
+            p.inv_inertia.push(if g { 0.0 } else { old.inv_inertia[i] });
+        } else {
+            let w = arrived[b].0.0;
+            b += 1;
+            key.push(unword(w[0]));
+            p.id.push(unword(w[1]) as u32);
+            p.pos.push(vec3(&w[2..5]));
+            p.vel.push(vec3(&w[5..8]));
+            p.force.push(vec3(&w[15..18]));
+            if spin {
+                p.ang_vel.push(vec3(&w[8..11]));
+                p.torque.push(vec3(&w[18..21]));
+                p.orientation.push(Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] });
+            }
+            p.radius.push(w[21]);
+            p.species.push(unword(w[22]) as u32);
+            p.mass.push(w[23]);
+            p.inv_mass.push(if g { 0.0 } else { w[24] });
+            p.inv_inertia.push(if g { 0.0 } else { w[25] });
+        }
+        ghost.push(g);
+    }
+    for (slot, &id) in p.id.iter().enumerate() {
+        p.index_of[id as usize] = slot as u32;
+    }
+    (p, key, ghost)
+}
+
 fn put_spring(b: &mut Vec<f64>, ids: (u32, u32), h: &History) {
     b.extend([word(ids.0 as u64), word(ids.1 as u64)]);
     for v in [h.sliding, h.rolling, h.torsion] {
@@ -298,6 +367,17 @@ impl Bricks {
     /// periodic images, increasing.
     fn ghost_ranks(&self, x: &Vec3, margin: f64, owner: usize, out: &mut Vec<usize>) {
         out.clear();
+        // most particles are deeper inside their brick than the margin on every axis: no
+        // other brick's widened box reaches them (a periodic axis' images lie a period away)
+        let inside = (0..3).all(|a| {
+            let c = &self.cuts[a];
+            let b = self.index(a, x[a]);
+            let wraps = self.period[a].is_some() && self.dims[a] > 1;
+            (self.dims[a] == 1 && !wraps) || (x[a] >= c[b] + margin && x[a] < c[b + 1] - margin)
+        });
+        if inside {
+            return;
+        }
         let mut along: [Vec<usize>; 3] = Default::default();
         for a in 0..3 {
             let c = &self.cuts[a];
@@ -343,10 +423,8 @@ fn brick_dims(k: usize, size: [f64; 3], periodic: [bool; 3], gravity: Vec3) -> [
                 }
                 let cuts = if periodic[a] && d[a] > 1 { d[a] } else { d[a] - 1 } as f64;
                 let along = if g > 0.0 { 1.0 + (ALONG_GRAVITY - 1.0) * gravity[a].abs() / g } else { 1.0 };
-                area += cuts
-                    * along
-                    * size[(a + 1) % 3].max(f64::MIN_POSITIVE)
-                    * size[(a + 2) % 3].max(f64::MIN_POSITIVE);
+                area +=
+                    cuts * along * size[(a + 1) % 3].max(f64::MIN_POSITIVE) * size[(a + 2) % 3].max(f64::MIN_POSITIVE);
             }
             if area < best.1 {
                 best = (d, area);
@@ -708,7 +786,41 @@ impl Domain for Decomposition {
     }
 
     fn redistribute(&mut self, sim: &mut Simulation) {
+        let t0 = std::time::Instant::now();
+        self.redistribute_inner(sim);
+        if self.trace {
+            eprintln!("dem mpi: redistribute took {:.3} ms", t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+
+    fn gather(&mut self, sim: &Simulation) -> Option<Simulation> {
+        if self.whole {
+            return (self.rank == 0).then(|| sim.clone());
+        }
+        self.assemble(sim, false)
+    }
+
+    fn make_whole(&mut self, sim: &mut Simulation) {
+        if self.whole {
+            return;
+        }
+        let mut whole = self.assemble(sim, true).expect("every rank assembles the scene");
+        whole.radius_whole = None;
+        *sim = whole;
+        let n = sim.particles.len();
+        self.whole = true;
+        self.ghost = vec![false; n];
+        self.key = (0..n as u64).collect();
+        self.dense = true;
+        self.block_keys = None;
+    }
+}
+
+impl Decomposition {
+    /// [`Domain::redistribute`].
+    fn redistribute_inner(&mut self, sim: &mut Simulation) {
         let me = self.rank;
+
         let n = sim.particles.len();
         if self.whole {
             // the scene held whole is in its serial storage order, whatever was added to it
@@ -829,13 +941,9 @@ impl Domain for Decomposition {
         }
         let got = if self.whole { Vec::new() } else { exchange(&out.iter().map(Message::pack).collect::<Vec<_>>()) };
 
-        // the new local set, in key order
-        let mut mine: Vec<f64> = Vec::with_capacity(keep.len() * PARTICLE_WORDS);
-        for &(i, _) in &keep {
-            put_particle(&mut mine, p, i, self.key[i], (p.inv_mass[i], p.inv_inertia[i]));
-        }
-        let mut records: Vec<(Record, bool)> =
-            mine.chunks_exact(PARTICLE_WORDS).zip(&keep).map(|(w, &(_, g))| (Record(w), g)).collect();
+        // the new local set, in key order: what stays (already in key order) merged with what
+        // arrived
+        let mut records: Vec<(Record, bool)> = Vec::new();
         for b in &got {
             let [parts, spring_part, wall_part] = Message::sections(b);
             for w in parts.chunks_exact(PARTICLE_WORDS) {
@@ -855,16 +963,13 @@ impl Domain for Decomposition {
             eprintln!(
                 "dem mpi: step {} rank {me}: owned {owned_before} -> {}, arrived {arrived} (owned and ghosts), kept {}",
                 sim.steps,
-                records.iter().filter(|(r, g)| !g && bricks.owner(&r.pos()) == me).count(),
+                keep.iter().filter(|(_, g)| !g).count() + records.iter().filter(|(_, g)| !g).count(),
                 keep.len()
             );
         }
         records.sort_unstable_by_key(|(r, _)| r.key());
-        let ghost: Vec<bool> = records.iter().map(|(_, g)| *g).collect();
-        let recs: Vec<Record> = records.iter().map(|(r, _)| Record(r.0)).collect();
-        let spin = p.spin_stored();
-        let q = particles_from(&recs, &ghost, spin, self.id_bound);
-        self.key = recs.iter().map(Record::key).collect();
+        let (q, key, ghost) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
+        self.key = key;
         self.ghost = ghost;
         drop(records);
 
@@ -929,30 +1034,6 @@ impl Domain for Decomposition {
         sim.rebuild_lists_carrying(&mi, carried);
     }
 
-    fn gather(&mut self, sim: &Simulation) -> Option<Simulation> {
-        if self.whole {
-            return (self.rank == 0).then(|| sim.clone());
-        }
-        self.assemble(sim, false)
-    }
-
-    fn make_whole(&mut self, sim: &mut Simulation) {
-        if self.whole {
-            return;
-        }
-        let mut whole = self.assemble(sim, true).expect("every rank assembles the scene");
-        whole.radius_whole = None;
-        *sim = whole;
-        let n = sim.particles.len();
-        self.whole = true;
-        self.ghost = vec![false; n];
-        self.key = (0..n as u64).collect();
-        self.dense = true;
-        self.block_keys = None;
-    }
-}
-
-impl Decomposition {
     /// The whole scene from every rank's own particles and contacts, on rank 0 (or on every
     /// rank with `all`): in the serial storage order, with the contacts of the last evaluation
     /// as the serial evaluation left them (the touching pairs only) and the walls' force sums.
