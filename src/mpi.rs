@@ -189,7 +189,7 @@ fn particles_from(records: &[Record], ghost: &[bool], spin: bool, id_bound: usiz
     p
 }
 
-/// The particles of `old` at the slots `keep` (in key order; `true`: as a ghost) merged by key
+/// The particles of `old` at the slots `keep` (sorted by key; `true`: as a ghost) merged by key
 /// with `arrived` (sorted by key): the new storage, its keys and its ghost flags. Ghosts have
 /// inverse mass and inertia 0.
 fn merge_particles(
@@ -968,6 +968,9 @@ impl Decomposition {
             );
         }
         records.sort_unstable_by_key(|(r, _)| r.key());
+        // what stays is in storage order, which is key order except after a memory reorder
+        // gave new keys (a sort of sorted runs is one pass)
+        keep.sort_by_key(|&(i, _)| self.key[i]);
         let (q, key, ghost) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
         self.key = key;
         self.ghost = ghost;

@@ -112,6 +112,30 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
     assert!(arrived > 1000, "particles arrived from other ranks {arrived} times");
 }
 
+/// The crossing scene with 9000 moving particles: memory reorders (every 1000 steps from 8192
+/// particles on) give every particle a new place in the order while the bricks are cut across a
+/// periodic axis; the files are still the serial run's.
+#[test]
+fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(repo("tests/scenes/mpi_crossing.rhai")).unwrap();
+    let big = base
+        .replace("while placed < 1200", "while placed < 9000")
+        .replace("sim.z_max = 40.0 * r;", "sim.z_max = 100.0 * r;");
+    assert_ne!(big, base, "the scene grew");
+    let script = dir.path().join("crossing9000.rhai");
+    std::fs::write(&script, big).unwrap();
+    let script = script.to_str().unwrap();
+    let (s, m) = (dir.path().join("serial"), dir.path().join("np2"));
+    let args = |out: &Path| {
+        ["run", script, "-q", "--set", "steps=2500", "--out", out.to_str().unwrap()].map(str::to_string).to_vec()
+    };
+    ok(serial(&args(&s).iter().map(String::as_str).collect::<Vec<_>>()));
+    ok(mpirun(2, &args(&m).iter().map(String::as_str).collect::<Vec<_>>()));
+    same_files(&s, &m);
+}
+
 /// Callbacks that read every particle and change some: the whole scene is gathered for them,
 /// and the files are the serial run's; a script's `log` prints once.
 #[test]
