@@ -18,7 +18,7 @@ redistribution costs beyond a build (settle-64000 on 2 ranks: 5.5 ms against ~3 
 of its 35000 particles). Bricks: cubes (settle) or columns (chute); P need not be a cube or a
 square (the brick's side is then a mean). Speed-up S = tau N / t.
 
-    python3 examples/peers/scaling_model.py [lat_us bw_GBps]   (default: a cluster network)
+    python3 examples/peers/scaling_model.py [lat_us bw_GBps [N]]   (default: a cluster network, 10^6)
 """
 import math
 import sys
@@ -30,7 +30,7 @@ lat = float(sys.argv[1]) * 1e-6 if len(sys.argv) > 1 else 1.5e-6
 bw = float(sys.argv[2]) * 1e9 if len(sys.argv) > 2 else 10e9
 lat_ar = lat
 R = 50  # steps between rebuilds
-N = 1_000_000
+N = int(float(sys.argv[3])) if len(sys.argv) > 3 else 1_000_000
 
 
 def ghosts(scene, p):
@@ -66,4 +66,4 @@ for scene in ["settle", "chute"]:
     for p in [2, 64, 256, 1024]:
         t, gf = step(scene, p)
         s = serial / t
-        print(f"| {scene}-10^6 | {p} | {N // p} | {gf:.2f} | {t * 1e3:.3f} | {s:.0f} | {s / p:.0%} |")
+        print(f"| {scene}-{N} | {p} | {N // p} | {gf:.2f} | {t * 1e3:.3f} | {s:.3g} | {s / p:.0%} |")
