@@ -2,15 +2,18 @@
 //! rsmpi against Open MPI), with the same bits as a serial run.
 //!
 //! **Bricks.** Space is cut into a grid of d₀ × d₁ × d₂ = K bricks (the factorisation with the
-//! least cut area for the scene's box); each axis is cut at quantiles of the particles'
-//! coordinates, so the bricks hold similar numbers of particles, and cut again when the
-//! largest brick holds 10 % more than the mean (an hourglass draining). A rank owns the
-//! particles in its brick and keeps copies (ghosts) of the other ranks' particles within
-//! 2 r_max + skin of it, periodic images included; every particle has the allowance skin/2
+//! least cut area for the scene's box, a cut across gravity weighing [`ALONG_GRAVITY`] times its
+//! area: mass falls and flows across such cuts); each axis is cut at quantiles of the work of
+//! the particles along it (a particle's passes, its candidate pairs, its contacts), so the bricks
+//! carry similar work, and cut again when a rank carries 10 % more than the mean (an hourglass
+//! draining), at most every 1000 steps. A rank owns the particles in its brick and keeps copies
+//! (ghosts) of the other ranks' particles within 2 r_max + skin of it, periodic images included;
+//! every particle has the allowance skin/2
 //! ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's displacement
 //! check covers every rank's list. Ghosts take their owners' positions and velocities after
-//! every drift; particles change owner, with the springs of their contacts and their wall
-//! contacts, whenever the lists are rebuilt (every rank rebuilds when one must).
+//! every drift (point to point, from the neighbouring bricks); particles change owner, with the
+//! springs of their contacts and their wall contacts, whenever the lists are rebuilt (every rank
+//! rebuilds when one must). `DEM_MPI_TRACE=1` makes each rank say what moved at each rebuild.
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
