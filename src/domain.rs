@@ -34,8 +34,15 @@ pub trait Domain: Send + Sync {
     /// Σ `x` over the ranks, in rank order (collective).
     fn sum(&self, x: f64) -> f64;
     /// After the drift: the ghosts take their owners' positions and velocities, and angular
-    /// velocities with `rotation` (collective).
-    fn update_ghosts(&mut self, p: &mut Particles, rotation: bool);
+    /// velocities with `rotation` (collective); a ghost its owner's periodic boundary moved is
+    /// marked wrapped in `nb`, as the owner marks it.
+    fn update_ghosts(
+        &mut self,
+        p: &mut Particles,
+        nb: &mut crate::neighbor::NeighborList,
+        mi: &crate::boundary::MinImage,
+        rotation: bool,
+    );
     /// Before the neighbour lists are rebuilt: particles move to the ranks whose part of space
     /// they are in, with their contact histories, ghosts are chosen again, and the lists are
     /// rebuilt (collective).

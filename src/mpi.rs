@@ -41,7 +41,7 @@ use crate::contact::History;
 use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::math::{Quat, Vec3};
-use crate::neighbor::force_block;
+use crate::neighbor::{NeighborList, force_block};
 use crate::particles::Particles;
 use crate::simulation::{PairSprings, Simulation, WallContact};
 use mpi::collective::CommunicatorCollectives;
@@ -708,7 +708,7 @@ impl Domain for Decomposition {
         all.iter().sum()
     }
 
-    fn update_ghosts(&mut self, p: &mut Particles, rotation: bool) {
+    fn update_ghosts(&mut self, p: &mut Particles, nb: &mut NeighborList, mi: &MinImage, rotation: bool) {
         if self.whole {
             return;
         }
@@ -735,10 +735,22 @@ impl Domain for Decomposition {
             .collect();
         let counts: Vec<usize> = self.recv.iter().map(|r| r.len() * self.update_words).collect();
         let got = exchange_with_neighbours(&out, &counts);
+        let mut newly = false;
         for (slots, b) in self.recv.iter().zip(&got) {
             for (&i, w) in slots.iter().zip(b.chunks_exact(self.update_words)) {
                 let i = i as usize;
-                p.pos[i] = vec3(&w[0..3]);
+                let x = vec3(&w[0..3]);
+                // its owner's periodic boundary moved it by a period: as if wrapped here (its
+                // pairs take the minimum image, its displacement is measured through it)
+                if mi.any()
+                    && mi.near_half_period(&(x - p.pos[i]), 0.0)
+                    && let Some(f) = nb.wrapped.get_mut(i)
+                    && !*f
+                {
+                    *f = true;
+                    newly = true;
+                }
+                p.pos[i] = x;
                 p.vel[i] = vec3(&w[3..6]);
                 if spin {
                     p.ang_vel[i] = vec3(&w[6..9]);
@@ -746,6 +758,9 @@ impl Domain for Decomposition {
                 // a mass update from the species leaves a ghost's inverses alone
                 (p.inv_mass[i], p.inv_inertia[i]) = (0.0, 0.0);
             }
+        }
+        if newly {
+            nb.refresh_wrapped_list();
         }
     }
 

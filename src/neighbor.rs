@@ -652,6 +652,13 @@ impl NeighborList {
         self.search = Vec::new();
     }
 
+    /// [`NeighborList::wrapped_list`] from the flags, after some were set.
+    pub fn refresh_wrapped_list(&mut self) {
+        let w = &self.wrapped;
+        self.wrapped_list.clear();
+        self.wrapped_list.extend((0..w.len() as u32).filter(|&i| w[i as usize]));
+    }
+
     pub fn is_valid(&self) -> bool {
         self.valid
     }

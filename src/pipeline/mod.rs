@@ -218,7 +218,8 @@ impl Simulation {
         let kinematics = Kinematics::new(self, true);
         self.particle_pass(Some(kinematics), fuse_forces);
         if let Some(d) = self.domain.0.as_mut() {
-            d.update_ghosts(&mut self.particles, self.contacts.model.rotation);
+            let mi = MinImage::from_boundaries(&self.boundaries);
+            d.update_ghosts(&mut self.particles, &mut self.contacts.neighbors, &mi, self.contacts.model.rotation);
         }
     }
 
@@ -313,9 +314,7 @@ impl Simulation {
             }
         }
         if newly {
-            let w = &nb.wrapped;
-            nb.wrapped_list.clear();
-            nb.wrapped_list.extend((0..w.len() as u32).filter(|&i| w[i as usize]));
+            nb.refresh_wrapped_list();
         }
     }
 

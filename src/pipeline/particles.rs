@@ -66,9 +66,7 @@ impl Simulation {
         c.neighbors.wrapped = wrapped;
         if out.wrapped {
             // the particles moved by a periodic boundary since the build check every wall
-            let w = &c.neighbors.wrapped;
-            c.neighbors.wrapped_list.clear();
-            c.neighbors.wrapped_list.extend((0..n as u32).filter(|&i| w[i as usize]));
+            c.neighbors.refresh_wrapped_list();
         }
         if let Some(k) = ctx.kin {
             self.phase.pending_kick = false;
