@@ -160,38 +160,6 @@ impl Record<'_> {
     }
 }
 
-/// Particles from records in key order; ghosts (`ghost[k]`) with inverse mass and inertia 0.
-fn particles_from(records: &[Record], ghost: &[bool], spin: bool, id_bound: usize) -> Particles {
-    let mut p = Particles::default();
-    for r in records {
-        let w = r.0;
-        let d = crate::particles::ParticleData {
-            position: vec3(&w[2..5]),
-            velocity: vec3(&w[5..8]),
-            angular_velocity: vec3(&w[8..11]),
-            orientation: Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] },
-            force: vec3(&w[15..18]),
-            torque: vec3(&w[18..21]),
-            radius: w[21],
-            species: unword(w[22]) as usize,
-            fixed: false,
-        };
-        p.push(&d, w[23], 1.0);
-    }
-    if spin {
-        p.store_spin();
-    }
-    let bound = records.iter().map(|r| unword(r.0[1]) as usize + 1).max().unwrap_or(0).max(id_bound);
-    p.index_of = vec![u32::MAX; bound];
-    for (k, r) in records.iter().enumerate() {
-        let id = unword(r.0[1]) as u32;
-        p.id[k] = id;
-        p.index_of[id as usize] = k as u32;
-        (p.inv_mass[k], p.inv_inertia[k]) = if ghost[k] { (0.0, 0.0) } else { (r.0[24], r.0[25]) };
-    }
-    p
-}
-
 /// The particles of `old` at the slots `keep` (sorted by key; `true`: as a ghost) merged by key
 /// with `arrived` (sorted by key): the new storage, its keys and its ghost flags. Ghosts have
 /// inverse mass and inertia 0.
@@ -1026,10 +994,7 @@ impl Decomposition {
         c.wall_contacts = wall_contacts;
         c.prev_wall_contacts.clear();
         c.neighbors.release();
-        c.pair_force.clear();
-        c.pair_touch.clear();
-        c.pair_hist.release();
-        c.pair_torque.clear();
+        c.forget_pair_records();
         c.neighbors.fixed_blocks = Some(starts);
         c.neighbors.uniform_allowances = true;
         // the springs by the new storage indices, P < I (a pair whose order flipped in a memory
@@ -1114,8 +1079,8 @@ impl Decomposition {
             }
         }
         records.sort_unstable_by_key(Record::key);
-        let ghost = vec![false; records.len()];
-        let q = particles_from(&records, &ghost, p.spin_stored(), self.id_bound);
+        let arrived: Vec<(Record, bool)> = records.into_iter().map(|r| (r, false)).collect();
+        let (q, _, _) = merge_particles(p, &[], &[], &arrived, self.id_bound);
         let mut whole = sim.clone();
         whole.domain = Default::default();
         whole.radius_whole = None;

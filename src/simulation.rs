@@ -161,6 +161,15 @@ pub struct ContactState {
 }
 
 impl ContactState {
+    /// Forget what each candidate pair holds (force, touching flag, springs, torques): the
+    /// particles they index are replaced.
+    pub(crate) fn forget_pair_records(&mut self) {
+        self.pair_force.clear();
+        self.pair_touch.clear();
+        self.pair_hist.release();
+        self.pair_torque.clear();
+    }
+
     /// Heap bytes held per candidate pair, all pairs together: the neighbour list's and the
     /// per-pair results (force, touching, springs and torques with friction), as allocated.
     pub fn pair_bytes(&self) -> usize {

@@ -54,6 +54,8 @@ ranks=(1 2)
 label() { case "$1" in dem) echo dem ;; dem-mpi) echo "dem (MPI)" ;; lammps) echo LAMMPS ;; liggghts) echo LIGGGHTS ;; esac; }
 exe_of() { case "$1" in dem) echo "$dem" ;; dem-mpi) echo "${DEM_MPI:-}" ;; lammps) echo lmp ;; liggghts) echo liggghts ;; esac; }
 installed() { command -v "$(exe_of "$1")" >/dev/null 2>&1; }
+# the MPI build on one rank is the serial run: measured and shown as dem's one thread
+shown() { [ "$1" != dem-mpi ] || [ "$2" != 1 ]; }
 mpi=(mpirun)
 [ "$(id -u)" != 0 ] || mpi+=(--allow-run-as-root)
 [ "$(nproc)" -ge 2 ] || mpi+=(--oversubscribe)
@@ -133,8 +135,7 @@ for round in $(seq 1 "$repeat"); do
             installed "$code" || continue
             for r in "${ranks[@]}"; do
                 [ "$code" = dem ] || [ "$r" = 1 ] || command -v mpirun >/dev/null || continue
-                # the MPI build on one rank is the serial run: measured as dem already
-                [ "$code" != dem-mpi ] || [ "$r" != 1 ] || continue
+                shown "$code" "$r" || continue
                 line=$(run_one "$code" "$r" "$scene")
                 echo "  $scene $code $r: ${line:-failed} (load $(cut -d' ' -f1 /proc/loadavg))" >&2
                 [ -z "$line" ] || echo "$line" >> "res/$scene.$code.$r"
@@ -181,8 +182,7 @@ for family in settle chute; do
             continue
         fi
         for r in "${ranks[@]}"; do
-            # the MPI build's one rank is dem's one thread
-            [ "$code" != dem-mpi ] || [ "$r" != 1 ] || continue
+            shown "$code" "$r" || continue
             row="| $(label "$code"), $(ranks_label "$code" "$r") |"
             for scene in "${list[@]}"; do
                 f="res/$scene.$code.$r"
@@ -206,6 +206,7 @@ for family in settle chute; do
         for code in "${codes[@]}"; do
             installed "$code" || continue
             for r in "${ranks[@]}"; do
+                shown "$code" "$r" || continue
                 row="| $(label "$code"), $(ranks_label "$code" "$r") |"
                 for scene in "${list[@]}"; do row="$row $(spread "res/$scene.$code.$r" 1 || echo –) |"; done
                 echo "$row"

@@ -243,10 +243,7 @@ pub fn read_data(sim: &mut Simulation, text: &str, source: &str, read_species: b
     c.wall_contacts.clear();
     c.prev_wall_contacts.clear();
     c.pending_pair_history.clear();
-    c.pair_touch.clear();
-    c.pair_force.clear();
-    c.pair_hist.release();
-    c.pair_torque.clear();
+    c.forget_pair_records();
     sim.touch();
     for d in &out {
         sim.add_particle(d)?;
