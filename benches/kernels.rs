@@ -69,7 +69,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(criterion::Throughput::Elements(sim.particles.len() as u64));
     g.bench_function("27000 particles: per particle", |b| {
         b.iter(|| {
-            nl.build(&sim.particles, &sim.boundaries, &mi, false);
+            nl.build(&sim.particles, &sim.boundaries, &mi, false, &[]);
             black_box(nl.pairs.len())
         })
     });

@@ -18,7 +18,7 @@ fn main() {
     for _ in 0..3 {
         let t = std::time::Instant::now();
         for _ in 0..20 {
-            nl.build(&s.particles, &s.boundaries, &mi, false);
+            nl.build(&s.particles, &s.boundaries, &mi, false, &[]);
         }
         println!("build: {:.2} ms, {} pairs", t.elapsed().as_secs_f64() * 1e3 / 20.0, nl.pairs.len());
     }

@@ -25,8 +25,8 @@ pub trait Domain: Send + Sync {
     /// Whether the next force evaluation must redistribute whatever the lists say (the scene
     /// is not cut into bricks yet).
     fn wants_redistribute(&self) -> bool;
-    /// Whether local slot `i` holds a copy of another rank's particle.
-    fn is_ghost(&self, i: usize) -> bool;
+    /// Per local slot: whether it holds a copy of another rank's particle (empty: none does).
+    fn ghosts(&self) -> &[bool];
     /// Whether `b` holds on any rank (collective).
     fn any(&self, b: bool) -> bool;
     /// The largest `x` over the ranks (collective; NaN if any is NaN).
@@ -88,7 +88,12 @@ impl std::fmt::Debug for DomainSlot {
 impl Simulation {
     /// Whether local slot `i` is a ghost (never in a serial run).
     pub fn is_ghost(&self, i: usize) -> bool {
-        self.domain.0.as_ref().is_some_and(|d| d.is_ghost(i))
+        self.ghosts().get(i).copied().unwrap_or(false)
+    }
+
+    /// [`Domain::ghosts`]; empty in a serial run.
+    pub fn ghosts(&self) -> &[bool] {
+        self.domain.0.as_ref().map_or(&[], |d| d.ghosts())
     }
 
     /// Whether this simulation is one rank's part of a decomposed scene.

@@ -47,6 +47,8 @@ use crate::simulation::{PairSprings, Simulation, WallContact};
 use mpi::collective::CommunicatorCollectives;
 use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::{Communicator, SimpleCommunicator};
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::Relaxed;
 
 fn world() -> SimpleCommunicator {
     SimpleCommunicator::world()
@@ -84,13 +86,12 @@ fn exchange(out: &[Vec<f64>]) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Send `out[d]` to each rank d whose buffer is not empty, and receive `counts[s]` words from
-/// each rank s with a count: point to point, so a step's messages go to the neighbouring bricks
-/// only (their number, not the number of ranks, sets the cost).
-fn exchange_with_neighbours(out: &[Vec<f64>], counts: &[usize]) -> Vec<Vec<f64>> {
+/// Send `out[d]` to each rank d whose buffer is not empty, and receive into each non-empty
+/// `got[s]` from rank s (sized by the caller): point to point, so a step's messages go to the
+/// neighbouring bricks only (their number, not the number of ranks, sets the cost).
+fn exchange_with_neighbours(out: &[Vec<f64>], got: &mut [Vec<f64>]) {
     use mpi::point_to_point::{Destination, Source};
     let w = world();
-    let mut got: Vec<Vec<f64>> = counts.iter().map(|&c| vec![0.0; c]).collect();
     mpi::request::scope(|scope| {
         let receives: Vec<_> = got
             .iter_mut()
@@ -111,7 +112,14 @@ fn exchange_with_neighbours(out: &[Vec<f64>], counts: &[usize]) -> Vec<Vec<f64>>
             s.wait();
         }
     });
-    got
+}
+
+/// `f()`, its time added to `clock` (ns): waiting for other ranks, not this rank's work.
+fn waiting<T>(clock: &AtomicU64, f: impl FnOnce() -> T) -> T {
+    let t = std::time::Instant::now();
+    let out = f();
+    clock.fetch_add(t.elapsed().as_nanos() as u64, Relaxed);
+    out
 }
 
 /// A u64 carried in an f64 message word (its bits).
@@ -135,11 +143,11 @@ fn put_particle(b: &mut Vec<f64>, p: &Particles, i: usize, key: u64, inv: (f64, 
     let q = p.orientation_of(i);
     b.extend([word(key), word(p.id[i] as u64)]);
     for v in [p.pos[i], p.vel[i], p.angular_velocity_of(i)] {
-        b.extend(v.iter());
+        b.extend_from_slice(v.as_slice());
     }
     b.extend([q.q0, q.q1, q.q2, q.q3]);
     for v in [p.force[i], p.torque_of(i)] {
-        b.extend(v.iter());
+        b.extend_from_slice(v.as_slice());
     }
     b.extend([p.radius[i], word(p.species[i] as u64), p.mass[i], inv.0, inv.1]);
 }
@@ -161,78 +169,80 @@ impl Record<'_> {
 }
 
 /// The particles of `old` at the slots `keep` (sorted by key; `true`: as a ghost) merged by key
-/// with `arrived` (sorted by key): the new storage, its keys and its ghost flags. Ghosts have
-/// inverse mass and inertia 0.
+/// with `arrived` (sorted by key): the new storage, its keys, its ghost flags, and per new slot
+/// the old slot it came from (`u32::MAX`: it arrived). Ghosts have inverse mass and inertia 0.
 fn merge_particles(
     old: &Particles,
     keys: &[u64],
     keep: &[(usize, bool)],
     arrived: &[(Record, bool)],
     id_bound: usize,
-) -> (Particles, Vec<u64>, Vec<bool>) {
+) -> (Particles, Vec<u64>, Vec<bool>, Vec<u32>) {
     let n = keep.len() + arrived.len();
     // the rotational state is stored if it was here, or if a particle that arrived has one
     let idle = |w: &[f64]| w[8..11].iter().chain(&w[18..21]).all(|&x| x == 0.0) && w[11..15] == [1.0, 0.0, 0.0, 0.0];
     let spin = old.spin_stored() || arrived.iter().any(|(r, _)| !idle(r.0));
     let bound = arrived.iter().map(|(r, _)| unword(r.0[1]) as usize + 1).max().unwrap_or(0).max(id_bound);
-    let mut p = Particles { index_of: vec![u32::MAX; bound.max(old.index_of.len())], ..Default::default() };
-    let (mut key, mut ghost) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    for v in [&mut p.pos, &mut p.vel, &mut p.force] {
-        v.reserve_exact(n);
-    }
+    // the merged order first (Ok: an old slot, Err: an arrived record), then one array at a time
+    let mut order: Vec<(Result<u32, u32>, bool)> = Vec::with_capacity(n);
     let (mut a, mut b) = (0, 0);
     while a < keep.len() || b < arrived.len() {
-        let take_old = b == arrived.len() || (a < keep.len() && keys[keep[a].0] < arrived[b].0.key());
-        let g = if take_old { keep[a].1 } else { arrived[b].1 };
-        if take_old {
-            let i = keep[a].0;
+        if b == arrived.len() || (a < keep.len() && keys[keep[a].0] < arrived[b].0.key()) {
+            order.push((Ok(keep[a].0 as u32), keep[a].1));
             a += 1;
-            key.push(keys[i]);
-            p.id.push(old.id[i]);
-            p.pos.push(old.pos[i]);
-            p.vel.push(old.vel[i]);
-            p.force.push(old.force[i]);
-            if spin {
-                p.ang_vel.push(old.angular_velocity_of(i));
-                p.torque.push(old.torque_of(i));
-                p.orientation.push(old.orientation_of(i));
-            }
-            p.radius.push(old.radius[i]);
-            p.species.push(old.species[i]);
-            p.mass.push(old.mass[i]);
-            p.inv_mass.push(if g { 0.0 } else { old.inv_mass[i] });
-            p.inv_inertia.push(if g { 0.0 } else { old.inv_inertia[i] });
         } else {
-            let w = arrived[b].0.0;
+            order.push((Err(b as u32), arrived[b].1));
             b += 1;
-            key.push(unword(w[0]));
-            p.id.push(unword(w[1]) as u32);
-            p.pos.push(vec3(&w[2..5]));
-            p.vel.push(vec3(&w[5..8]));
-            p.force.push(vec3(&w[15..18]));
-            if spin {
-                p.ang_vel.push(vec3(&w[8..11]));
-                p.torque.push(vec3(&w[18..21]));
-                p.orientation.push(Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] });
-            }
-            p.radius.push(w[21]);
-            p.species.push(unword(w[22]) as u32);
-            p.mass.push(w[23]);
-            p.inv_mass.push(if g { 0.0 } else { w[24] });
-            p.inv_inertia.push(if g { 0.0 } else { w[25] });
         }
-        ghost.push(g);
     }
+    let rec = |b: u32| arrived[b as usize].0.0;
+    let mut p = Particles {
+        pos: merged(&order, |i| old.pos[i], |b| vec3(&rec(b)[2..5])),
+        vel: merged(&order, |i| old.vel[i], |b| vec3(&rec(b)[5..8])),
+        force: merged(&order, |i| old.force[i], |b| vec3(&rec(b)[15..18])),
+        radius: merged(&order, |i| old.radius[i], |b| rec(b)[21]),
+        species: merged(&order, |i| old.species[i], |b| unword(rec(b)[22]) as u32),
+        mass: merged(&order, |i| old.mass[i], |b| rec(b)[23]),
+        index_of: vec![u32::MAX; bound.max(old.index_of.len())],
+        ..Default::default()
+    };
+    if spin {
+        p.ang_vel = merged(&order, |i| old.angular_velocity_of(i), |b| vec3(&rec(b)[8..11]));
+        p.torque = merged(&order, |i| old.torque_of(i), |b| vec3(&rec(b)[18..21]));
+        p.orientation = merged(
+            &order,
+            |i| old.orientation_of(i),
+            |b| {
+                let w = rec(b);
+                Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] }
+            },
+        );
+    }
+    // a ghost's inverses are 0: forces on it move nothing here
+    let ghost: Vec<bool> = order.iter().map(|&(_, g)| g).collect();
+    p.inv_mass = merged(&order, |i| old.inv_mass[i], |b| rec(b)[24]);
+    p.inv_inertia = merged(&order, |i| old.inv_inertia[i], |b| rec(b)[25]);
+    for (slot, _) in ghost.iter().enumerate().filter(|(_, g)| **g) {
+        (p.inv_mass[slot], p.inv_inertia[slot]) = (0.0, 0.0);
+    }
+    p.id = merged(&order, |i| old.id[i], |b| unword(rec(b)[1]) as u32);
     for (slot, &id) in p.id.iter().enumerate() {
         p.index_of[id as usize] = slot as u32;
     }
-    (p, key, ghost)
+    let key = merged(&order, |i| keys[i], |b| unword(rec(b)[0]));
+    let from_old = order.iter().map(|&(s, _)| s.unwrap_or(u32::MAX)).collect();
+    (p, key, ghost, from_old)
+}
+
+/// One array of the merged storage: per slot of `order`, `old(slot)` or `new(record)`.
+fn merged<T>(order: &[(Result<u32, u32>, bool)], old: impl Fn(usize) -> T, new: impl Fn(u32) -> T) -> Vec<T> {
+    order.iter().map(|&(s, _)| s.map_or_else(&new, |i| old(i as usize))).collect()
 }
 
 fn put_spring(b: &mut Vec<f64>, ids: (u32, u32), h: &History) {
     b.extend([word(ids.0 as u64), word(ids.1 as u64)]);
     for v in [h.sliding, h.rolling, h.torsion] {
-        b.extend(v.iter());
+        b.extend_from_slice(v.as_slice());
     }
 }
 
@@ -245,13 +255,13 @@ fn get_spring(w: &[f64]) -> ((u32, u32), History) {
 fn put_wall(b: &mut Vec<f64>, id: u32, wc: &WallContact) {
     b.extend([word(id as u64), word(wc.wall as u64)]);
     for v in [wc.force, wc.torque, wc.contact_torque, wc.contact_point] {
-        b.extend(v.iter());
+        b.extend_from_slice(v.as_slice());
     }
     b.push(wc.overlap);
-    b.extend(wc.normal.iter());
+    b.extend_from_slice(wc.normal.as_slice());
     b.push(wc.normal_force);
     for v in [wc.history.sliding, wc.history.rolling, wc.history.torsion] {
-        b.extend(v.iter());
+        b.extend_from_slice(v.as_slice());
     }
 }
 
@@ -415,19 +425,34 @@ const PARTICLE_WORK: f64 = 2.0;
 const CONTACT_WORK: f64 = 6.0;
 /// The bricks are cut again when a rank's work exceeds the mean by this factor ...
 const REBALANCE: f64 = 1.1;
+/// ... or its measured time by this one (a clock is a finer measure than the weights) ...
+const REBALANCE_TIMED: f64 = 1.03;
 /// ... at most once in this many steps.
 const REBALANCE_EVERY: u64 = 1000;
 
 /// Start MPI if this process was launched by `mpirun` with several ranks: the returned universe
 /// ends MPI when dropped. The time loop calls MPI from a thread of rayon's pool, one call at a
-/// time (`Serialized`).
+/// time (`Serialized`). Call it before any other thread starts.
+///
+/// Unless the environment sets it, Open MPI's shared-memory transport is told to copy a large
+/// message through its shared buffers ([`SINGLE_COPY`] = `none`) instead of through the kernel
+/// (CMA, `process_vm_readv`): a ghost update is 10–500 KB, and on the machine of BENCHMARKS.md
+/// the kernel's copy ran at 5–10 GB/s against 9–27 GB/s (`examples/mpi_pingpong.rs`), 10 % of a
+/// settle-64000 step on 2 ranks. `OMPI_MCA_btl_vader_single_copy_mechanism=cma` restores it.
 pub fn start() -> Option<mpi::environment::Universe> {
     if !Decomposition::launched() {
         return None;
     }
+    if std::env::var_os(SINGLE_COPY).is_none() {
+        // SAFETY: no other thread runs yet (see above), so none reads the environment meanwhile
+        unsafe { std::env::set_var(SINGLE_COPY, "none") };
+    }
     let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Serialized)?;
     Some(universe)
 }
+
+/// The Open MPI parameter of how its shared-memory transport copies a large message.
+const SINGLE_COPY: &str = "OMPI_MCA_btl_vader_single_copy_mechanism";
 
 /// One rank's side of the decomposition ([`Domain`]).
 pub struct Decomposition {
@@ -448,14 +473,19 @@ pub struct Decomposition {
     send: Vec<Vec<u32>>,
     /// Per rank: the ghost slots it owns, in key order.
     recv: Vec<Vec<u32>>,
-    /// Words a ghost update carries per particle (x, v, and ω where stored).
-    update_words: usize,
+    /// Per rank: the words of the last ghost update sent to it, and received from it (x, v,
+    /// and ω where integrated, per particle); kept from step to step.
+    ghost_out: Vec<Vec<f64>>,
+    ghost_in: Vec<Vec<f64>>,
     /// Particles in the whole scene, and one more than the largest id.
     whole_len: usize,
     id_bound: usize,
     /// Step of the last cut into bricks, and whether it weighed the particles by their pairs.
     cut_step: u64,
     weighed: bool,
+    /// Since the last cut: when it was, and the seconds spent waiting for other ranks.
+    clock: std::time::Instant,
+    waited_ns: AtomicU64,
     /// `DEM_MPI_TRACE` is set: each redistribution says what moved.
     trace: bool,
 }
@@ -496,11 +526,14 @@ impl Decomposition {
             block_keys: None,
             send: Vec::new(),
             recv: Vec::new(),
-            update_words: 0,
+            ghost_out: Vec::new(),
+            ghost_in: Vec::new(),
             whole_len: n,
             id_bound: sim.particles.index_of.len(),
             cut_step: 0,
             weighed: false,
+            clock: std::time::Instant::now(),
+            waited_ns: AtomicU64::new(0),
             trace: std::env::var_os("DEM_MPI_TRACE").is_some(),
         };
         sim.domain.0 = Some(Box::new(d));
@@ -569,7 +602,9 @@ impl Decomposition {
                 return vec![f64::NEG_INFINITY, f64::INFINITY];
             }
             // (coordinate, weight) of a sample, sorted; cut where the weight reaches t/d
-            let mine: Vec<f64> = owned.iter().step_by(stride).flat_map(|&i| [p.pos[i][a], weight[i]]).collect();
+            // (a sample stands for `stride` particles: ranks sample at different strides)
+            let mine: Vec<f64> =
+                owned.iter().step_by(stride).flat_map(|&i| [p.pos[i][a], weight[i] * stride as f64]).collect();
             let all = if self.whole { mine } else { self.gather_all(&mine) };
             let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
             sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
@@ -589,6 +624,11 @@ impl Decomposition {
             c
         });
         Bricks { dims, cuts, period }
+    }
+
+    /// `f()`, its time counted as waiting for other ranks (not as this rank's work).
+    fn waiting<T>(&self, f: impl FnOnce() -> T) -> T {
+        waiting(&self.waited_ns, f)
     }
 
     /// Every rank's `mine`, concatenated in rank order, on every rank.
@@ -640,8 +680,8 @@ impl Domain for Decomposition {
         self.whole_len
     }
 
-    fn is_ghost(&self, i: usize) -> bool {
-        self.ghost.get(i).copied().unwrap_or(false)
+    fn ghosts(&self) -> &[bool] {
+        &self.ghost
     }
 
     fn wants_redistribute(&self) -> bool {
@@ -653,7 +693,7 @@ impl Domain for Decomposition {
             return b;
         }
         let mut out = 0u8;
-        world().all_reduce_into(&(b as u8), &mut out, mpi::collective::SystemOperation::max());
+        self.waiting(|| world().all_reduce_into(&(b as u8), &mut out, mpi::collective::SystemOperation::max()));
         out != 0
     }
 
@@ -682,30 +722,32 @@ impl Domain for Decomposition {
         }
         // ω travels where it is integrated (the model is the same on every rank)
         let spin = rotation;
-        self.update_words = if spin { 9 } else { 6 };
+        let words = if spin { 9 } else { 6 };
         if spin {
             p.store_spin();
         }
-        let out: Vec<Vec<f64>> = self
-            .send
-            .iter()
-            .map(|slots| {
-                let mut b = Vec::with_capacity(slots.len() * self.update_words);
-                for &i in slots {
-                    let i = i as usize;
-                    b.extend(p.pos[i].iter().chain(p.vel[i].iter()));
-                    if spin {
-                        b.extend(p.ang_vel[i].iter());
-                    }
+        // the buffers live from step to step: a step allocates nothing
+        let (out, got) = (&mut self.ghost_out, &mut self.ghost_in);
+        out.resize_with(self.size, Vec::new);
+        got.resize_with(self.size, Vec::new);
+        for (b, slots) in out.iter_mut().zip(&self.send) {
+            b.clear();
+            for &i in slots {
+                let i = i as usize;
+                b.extend_from_slice(p.pos[i].as_slice());
+                b.extend_from_slice(p.vel[i].as_slice());
+                if spin {
+                    b.extend_from_slice(p.ang_vel[i].as_slice());
                 }
-                b
-            })
-            .collect();
-        let counts: Vec<usize> = self.recv.iter().map(|r| r.len() * self.update_words).collect();
-        let got = exchange_with_neighbours(&out, &counts);
+            }
+        }
+        for (b, slots) in got.iter_mut().zip(&self.recv) {
+            b.resize(slots.len() * words, 0.0);
+        }
+        waiting(&self.waited_ns, || exchange_with_neighbours(out, got));
         let mut newly = false;
-        for (slots, b) in self.recv.iter().zip(&got) {
-            for (&i, w) in slots.iter().zip(b.chunks_exact(self.update_words)) {
+        for (slots, b) in self.recv.iter().zip(got.iter()) {
+            for (&i, w) in slots.iter().zip(b.chunks_exact(words)) {
                 let i = i as usize;
                 let x = vec3(&w[0..3]);
                 // its owner's periodic boundary moved it by a period: as if wrapped here (its
@@ -824,7 +866,8 @@ impl Decomposition {
             r_hi = r_hi.max(p.radius[i]);
             count += 1;
         }
-        let (lo, hi) = self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]);
+        // (the first collective of a rebuild: the time this rank waits for the others' step)
+        let (lo, hi) = self.waiting(|| self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]));
         sim.radius_whole = Some(if count == 0 && lo[0].is_infinite() { (0.0, 0.0) } else { (lo[0], hi[0]) });
         self.whole_len = self.sum_counts(&[count])[0] as usize;
         // the skin of the lists to come, and the ghost layer it needs
@@ -843,19 +886,34 @@ impl Decomposition {
                 }
             }
         }
+        // each rank's work: its particles' weights and, once it has stepped its brick for a
+        // while, the seconds it computed (not waiting for others) since the last cut
+        let load: f64 = self.owned().map(|i| weight[i]).sum();
+        let busy = self.clock.elapsed().as_secs_f64() - self.waited_ns.load(Relaxed) as f64 * 1e-9;
+        let timed = !self.whole && sim.steps >= self.cut_step + REBALANCE_EVERY;
         let rebalance = match &self.bricks {
             None => true,
             Some(_) => {
-                let load: f64 = self.owned().map(|i| weight[i]).sum();
-                let loads = self.gather_all(&[load]);
-                let mean = loads.iter().sum::<f64>() / self.size as f64;
-                let uneven = loads.iter().any(|&l| l > REBALANCE * mean);
-                // the first cut had no pairs to weigh by
-                uneven && (!self.weighed || sim.steps >= self.cut_step + REBALANCE_EVERY)
+                let loads = self.gather_all(&[load, busy]);
+                let uneven = |k: usize, limit: f64| {
+                    let work: Vec<f64> = loads.iter().skip(k).step_by(2).copied().collect();
+                    let mean = work.iter().sum::<f64>() / self.size as f64;
+                    work.iter().any(|&l| l > limit * mean)
+                };
+                // the first cut had no pairs to weigh by; later ones go by the clock
+                (!self.weighed && uneven(0, REBALANCE)) || (timed && uneven(1, REBALANCE_TIMED))
             }
         };
         if rebalance {
+            if timed && load > 0.0 {
+                // a particle's share of its rank's measured time: the weights say which of a
+                // rank's particles cost more, the clock what a rank's weight costs
+                let scale = busy / load;
+                weight.iter_mut().for_each(|w| *w *= scale);
+            }
             self.bricks = Some(self.cut(sim, &weight));
+            self.clock = std::time::Instant::now();
+            self.waited_ns.store(0, Relaxed);
             // every rank decides alike
             self.weighed = self.any(!sim.contacts.neighbors.pairs.is_empty());
             self.cut_step = sim.steps;
@@ -869,6 +927,8 @@ impl Decomposition {
         let mut out: Vec<Message> = (0..self.size).map(|_| Message::default()).collect();
         let mut owner_of = vec![usize::MAX; n];
         let mut targets = Vec::new();
+        // per rank, the slots staying here whose ghosts it will hold
+        let mut send_old: Vec<Vec<u32>> = vec![Vec::new(); self.size];
         for i in self.owned() {
             let o = bricks.owner(&p.pos[i]);
             owner_of[i] = o;
@@ -876,6 +936,9 @@ impl Decomposition {
             let inv = (p.inv_mass[i], p.inv_inertia[i]);
             if o == me {
                 keep.push((i, false));
+                for &s in &targets {
+                    send_old[s].push(i as u32);
+                }
             } else if !self.whole {
                 put_particle(&mut out[o].particles, p, i, self.key[i], inv);
             }
@@ -957,23 +1020,33 @@ impl Decomposition {
         // what stays is in storage order, which is key order except after a memory reorder
         // gave new keys (a sort of sorted runs is one pass)
         keep.sort_by_key(|&(i, _)| self.key[i]);
-        let (q, key, ghost) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
+        let (q, key, ghost, from_old) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
         self.key = key;
         self.ghost = ghost;
         drop(records);
 
-        // who updates whose ghosts, in key order on both sides
-        self.send = vec![Vec::new(); self.size];
+        // who updates whose ghosts, in key order on both sides: what stayed sends where it did
+        // above, what arrived to stay is placed now
+        let mut new_of_old = vec![u32::MAX; n];
+        for (j, &i) in from_old.iter().enumerate() {
+            if i != u32::MAX && !self.ghost[j] {
+                new_of_old[i as usize] = j as u32;
+            }
+        }
+        self.send = send_old.iter().map(|slots| slots.iter().map(|&i| new_of_old[i as usize]).collect()).collect();
         self.recv = vec![Vec::new(); self.size];
-        for i in 0..q.len() {
-            if self.ghost[i] {
+        for (i, (&g, &old)) in self.ghost.iter().zip(&from_old).enumerate() {
+            if g {
                 self.recv[bricks.owner(&q.pos[i])].push(i as u32);
-            } else {
+            } else if old == u32::MAX {
                 bricks.ghost_ranks(&q.pos[i], margin, me, &mut targets);
                 for &s in &targets {
                     self.send[s].push(i as u32);
                 }
             }
+        }
+        for slots in &mut self.send {
+            slots.sort_unstable();
         }
         self.whole = false;
         if self.block_keys.is_none() {
@@ -993,7 +1066,8 @@ impl Decomposition {
         wall_contacts.sort_unstable_by_key(|wc| (wc.particle, wc.wall));
         c.wall_contacts = wall_contacts;
         c.prev_wall_contacts.clear();
-        c.neighbors.release();
+        // the list's buffers stay for the next build (a fresh allocation is a page fault a page)
+        c.neighbors.invalidate();
         c.forget_pair_records();
         c.neighbors.fixed_blocks = Some(starts);
         c.neighbors.uniform_allowances = true;
@@ -1017,7 +1091,7 @@ impl Decomposition {
         carried.dedup_by_key(|e| e.0);
         sim.particles = q;
         let mi = MinImage::from_boundaries(&sim.boundaries);
-        sim.rebuild_lists_carrying(&mi, carried);
+        sim.rebuild_lists_carrying(&mi, carried, &self.ghost);
     }
 
     /// The whole scene from every rank's own particles and contacts, on rank 0 (or on every
@@ -1040,7 +1114,7 @@ impl Decomposition {
                 continue;
             }
             put_spring(&mut pairs, (p.id[a], p.id[b]), &c.pair_hist.get(k).unwrap_or_default());
-            pairs.extend(c.pair_force[k].iter());
+            pairs.extend_from_slice(c.pair_force[k].as_slice());
             let t = if friction { c.pair_torque[k] } else { [Vec3::zeros(); 2] };
             pairs.extend(t[0].iter().chain(t[1].iter()));
         }
@@ -1080,7 +1154,7 @@ impl Decomposition {
         }
         records.sort_unstable_by_key(Record::key);
         let arrived: Vec<(Record, bool)> = records.into_iter().map(|r| (r, false)).collect();
-        let (q, _, _) = merge_particles(p, &[], &[], &arrived, self.id_bound);
+        let (q, ..) = merge_particles(p, &[], &[], &arrived, self.id_bound);
         let mut whole = sim.clone();
         whole.domain = Default::default();
         whole.radius_whole = None;

@@ -717,8 +717,16 @@ impl NeighborList {
     }
 
     /// Rebuild the list from the current positions (the candidate search on rayon's threads
-    /// with `parallel`; the list is the same).
-    pub fn build(&mut self, p: &Particles, boundaries: &[PeriodicBoundary], mi: &MinImage, parallel: bool) {
+    /// with `parallel`; the list is the same), without the pairs of two particles flagged in
+    /// `apart` (a rank's ghosts: no force between two of them is read there; empty: none).
+    pub fn build(
+        &mut self,
+        p: &Particles,
+        boundaries: &[PeriodicBoundary],
+        mi: &MinImage,
+        parallel: bool,
+        apart: &[bool],
+    ) {
         let n = p.len();
         self.pairs.clear();
         self.image.clear();
@@ -811,7 +819,12 @@ impl NeighborList {
             p,
             mi,
         };
-        let run = |k: usize, buf: &mut [SearchBuf]| search.run(bounds[k]..bounds[k + 1], &mut buf[0]);
+        let run = |k: usize, buf: &mut [SearchBuf]| {
+            search.run(bounds[k]..bounds[k + 1], &mut buf[0]);
+            if !apart.is_empty() {
+                buf[0].pairs.retain(|pr| !(apart[pr[0] as usize] && apart[pr[1] as usize]));
+            }
+        };
         parallel::chunks(&mut self.search[..tasks], 1, parallel, &run, &|(), ()| ());
         // ... then ordered by (P, I): a counting sort by P, then each P's partners sorted
         let found = &self.search[..tasks];
@@ -1184,9 +1197,26 @@ mod tests {
         }
         let mi = MinImage::default();
         let mut nl = NeighborList::new(0.1);
-        nl.build(&p, &[], &mi, false);
+        nl.build(&p, &[], &mi, false, &[]);
         let want = brute_force(&p, &mi, 1.2);
         assert!(want.len() > 20 * HITS);
+        assert_eq!(nl.pairs, want);
+    }
+
+    /// A rank's ghosts (`apart`) meet the particles it owns, never each other.
+    #[test]
+    fn particles_kept_apart_have_no_pairs_among_themselves() {
+        let p = cloud(800);
+        let apart: Vec<bool> = (0..p.len()).map(|i| p.pos[i].x < 2.0).collect();
+        let mi = MinImage::default();
+        let mut nl = NeighborList::new(0.05);
+        nl.build(&p, &[], &mi, false, &apart);
+        let want: Vec<[u32; 2]> = brute_force(&p, &mi, 1.15)
+            .into_iter()
+            .filter(|pr| !(apart[pr[0] as usize] && apart[pr[1] as usize]))
+            .collect();
+        assert!(want.iter().any(|pr| apart[pr[0] as usize] || apart[pr[1] as usize]));
+        assert!(want.len() < brute_force(&p, &mi, 1.15).len());
         assert_eq!(nl.pairs, want);
     }
 
@@ -1210,7 +1240,7 @@ mod tests {
             let b = axes(k);
             let mi = MinImage::from_boundaries(&b);
             let mut nl = NeighborList::new(skin);
-            two.install(|| nl.build(&p, &b, &mi, parallel));
+            two.install(|| nl.build(&p, &b, &mi, parallel, &[]));
             let mut want = Vec::new();
             for a in 0..p.len() {
                 for c in a + 1..p.len() {
@@ -1293,7 +1323,7 @@ mod tests {
             for parallel in [false, true] {
                 let mi = MinImage::from_boundaries(&b);
                 let mut nl = NeighborList::new(0.1);
-                two.install(|| nl.build(p, &b, &mi, parallel));
+                two.install(|| nl.build(p, &b, &mi, parallel, &[]));
                 assert!(nl.pairs.windows(2).all(|w| w[0] < w[1]), "pairs sorted by (P, I)");
                 assert_eq!(nl.pairs, brute_force(p, &mi, 1.2), "periodic {name}, parallel={parallel}");
             }
@@ -1302,7 +1332,7 @@ mod tests {
             let b = if periodic { vec![x()] } else { vec![] };
             let mi = MinImage::from_boundaries(&b);
             let mut nl = NeighborList::new(0.1);
-            two.install(|| nl.build(&p, &b, &mi, parallel));
+            two.install(|| nl.build(&p, &b, &mi, parallel, &[]));
             let want = brute_force(&p, &mi, 1.2);
             // wall candidates: what `fill` gives (see also `Wall::near_particles`)
             let near = |i: usize, w: usize| p.pos[i][w] < 2.0;
@@ -1354,12 +1384,12 @@ mod tests {
         }
         assert_eq!(Grid::new(bounds(&flat), flat.len(), &[], 1.2).n[2], 1);
         let mut nl = NeighborList::new(0.1);
-        nl.build(&flat, &[], &MinImage::default(), false);
+        nl.build(&flat, &[], &MinImage::default(), false, &[]);
         assert_eq!(nl.pairs, brute_force(&flat, &MinImage::default(), 1.2));
         let mut one = Particles::default();
         one.push(&ParticleData { radius: 0.4, ..Default::default() }, 1.0, 1.0);
         let mut nl = NeighborList::new(0.1);
-        nl.build(&one, &[], &MinImage::default(), false);
+        nl.build(&one, &[], &MinImage::default(), false, &[]);
         assert!(nl.pairs.is_empty() && nl.cell_of.is_empty() && nl.cell_start.is_empty());
     }
 
@@ -1374,7 +1404,7 @@ mod tests {
             let mut p = lattice(5, 1.0, 0.45);
             let mi = MinImage::default();
             let mut nl = NeighborList::new(0.2);
-            nl.build(&p, &[], &mi, false);
+            nl.build(&p, &[], &mi, false, &[]);
             let mut start = p.pos.clone();
             let dt = 1e-3;
             let mut state = 7u64;
@@ -1403,7 +1433,7 @@ mod tests {
                 }
                 if rebuild {
                     assert!(nl.needs_rebuild(&p, &mi), "step {step}: rebuild only when a particle moved far");
-                    nl.build(&p, &[], &mi, false);
+                    nl.build(&p, &[], &mi, false, &[]);
                     start.clone_from(&p.pos);
                     rebuilds += 1;
                     skewed += !nl.uniform as usize;

@@ -496,17 +496,18 @@ impl Simulation {
                 }
             }
         }
-        self.rebuild_lists_carrying(mi, carried);
+        self.rebuild_lists_carrying(mi, carried, &[]);
     }
 
     /// Rebuild the lists, the springs of the new list's pairs taken from `carried` (pairs of
-    /// storage indices P < I, sorted) and from `pending_pair_history` (by ids).
-    pub(crate) fn rebuild_lists_carrying(&mut self, mi: &MinImage, carried: Vec<([u32; 2], History)>) {
+    /// storage indices P < I, sorted) and from `pending_pair_history` (by ids); no pair of two
+    /// particles flagged in `apart` ([`crate::neighbor::NeighborList::build`]).
+    pub(crate) fn rebuild_lists_carrying(&mut self, mi: &MinImage, carried: Vec<([u32; 2], History)>, apart: &[bool]) {
         let c = &mut self.contacts;
         let p = &self.particles;
         let pending: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
         let parallel = self.parallel.over_particles(p.len());
-        c.neighbors.build(p, &self.boundaries, mi, parallel);
+        c.neighbors.build(p, &self.boundaries, mi, parallel, apart);
         // a particle moves less than its allowance h_i before the next build, so a static wall
         // farther than r + h_i cannot touch it; moving walls are always candidates
         let walls = &self.walls;

@@ -36,7 +36,9 @@ impl Simulation {
         let crate::particles::Particles {
             pos, vel, force, ang_vel, torque, orientation, inv_mass, inv_inertia, ..
         } = &mut self.particles;
+        let ghost = self.domain.0.as_ref().map_or(&[][..], |d| d.ghosts());
         let ctx = ParticleCtx {
+            ghost,
             kin,
             forces,
             mi: &mi,
@@ -167,6 +169,9 @@ struct ParticleCtx<'a> {
     drag: f64,
     inv_mass: &'a [f64],
     inv_inertia: &'a [f64],
+    /// Per particle, a copy of another rank's (empty: none is): its owner moves it, and the
+    /// forces on it are scratch.
+    ghost: &'a [bool],
 }
 
 /// What a run of the particle pass found.
@@ -236,10 +241,14 @@ impl ParticleCtx<'_> {
         assert!(!(FRICTION || ROTATION) || (ang_vel.len() == n && torque.len() == n && orientation.len() == n));
         let inv_mass = &self.inv_mass[start..start + n];
         let inv_inertia = &self.inv_inertia[start..start + n];
+        let ghost = self.ghost.get(start..start + n).unwrap_or(&[]);
         let Kinematics { pending, before, dt, orientation: orient, .. } = self.kin.unwrap_or(Kinematics::NONE);
         let mut out = PassOut::default();
         let (mut max2, mut sum2, mut drift2) = (0.0f64, 0.0f64, 0.0f64);
         for o in 0..n {
+            if !ghost.is_empty() && ghost[o] {
+                continue;
+            }
             let im = inv_mass[o];
             let mut v = vel[o];
             if KIN {
