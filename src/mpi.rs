@@ -5,15 +5,19 @@
 //! least cut area for the scene's box, a cut across gravity weighing [`ALONG_GRAVITY`] times its
 //! area: mass falls and flows across such cuts); each axis is cut at quantiles of the work of
 //! the particles along it (a particle's passes, its candidate pairs, its contacts), so the bricks
-//! carry similar work, and cut again when a rank carries 10 % more than the mean (an hourglass
-//! draining), at most every 1000 steps. A rank owns the particles in its brick and keeps copies
-//! (ghosts) of the other ranks' particles within 2 r_max + skin of it, periodic images included;
-//! every particle has the allowance skin/2
+//! carry similar work. From 1000 steps after a cut on, they are cut again when a rank's measured
+//! work (its time less its waits for other ranks) exceeds the mean by 3 % (an hourglass
+//! draining, a slower core), the estimates then scaled by each rank's measured seconds per
+//! unit; the cut is not reproducible from run to run, the results are. A rank owns the particles
+//! in its brick and keeps copies (ghosts) of the other ranks' particles within 2 r_max + skin of
+//! it, periodic images included; every particle has the allowance skin/2
 //! ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's displacement
 //! check covers every rank's list. Ghosts take their owners' positions and velocities after
-//! every drift (point to point, from the neighbouring bricks); particles change owner, with the
-//! springs of their contacts and their wall contacts, whenever the lists are rebuilt (every rank
-//! rebuilds when one must). `DEM_MPI_TRACE=1` makes each rank say what moved at each rebuild.
+//! every drift (point to point, from the neighbouring bricks, into buffers kept from step to
+//! step); a rank's particle pass skips them and its neighbour list has no pair of two of them.
+//! Particles change owner, with the springs of their contacts and their wall contacts, whenever
+//! the lists are rebuilt (every rank rebuilds when one must). `DEM_MPI_TRACE=1` makes each rank
+//! say what moved at each rebuild.
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
@@ -435,10 +439,11 @@ const REBALANCE_EVERY: u64 = 1000;
 /// time (`Serialized`). Call it before any other thread starts.
 ///
 /// Unless the environment sets it, Open MPI's shared-memory transport is told to copy a large
-/// message through its shared buffers ([`SINGLE_COPY`] = `none`) instead of through the kernel
-/// (CMA, `process_vm_readv`): a ghost update is 10–500 KB, and on the machine of BENCHMARKS.md
-/// the kernel's copy ran at 5–10 GB/s against 9–27 GB/s (`examples/mpi_pingpong.rs`), 10 % of a
-/// settle-64000 step on 2 ranks. `OMPI_MCA_btl_vader_single_copy_mechanism=cma` restores it.
+/// message through its shared buffers (`btl_vader_single_copy_mechanism=none`) instead of
+/// through the kernel (CMA, `process_vm_readv`): a ghost update is 10–500 KB, and on the
+/// machine of BENCHMARKS.md the kernel's copy ran at 5–10 GB/s against 9–27 GB/s
+/// (`examples/mpi_pingpong.rs`), ~7 % of settle-64000 on 2 ranks.
+/// `OMPI_MCA_btl_vader_single_copy_mechanism=cma` restores it.
 pub fn start() -> Option<mpi::environment::Universe> {
     if !Decomposition::launched() {
         return None;
@@ -912,6 +917,11 @@ impl Decomposition {
                 weight.iter_mut().for_each(|w| *w *= scale);
             }
             self.bricks = Some(self.cut(sim, &weight));
+            if self.trace && self.rank == 0 {
+                let how = if timed { "by the ranks' measured time" } else { "by the work estimate" };
+                let cuts = self.bricks.as_ref().map(|b| b.cuts.clone());
+                eprintln!("dem mpi: step {}: bricks cut {how}: {cuts:?}", sim.steps);
+            }
             self.clock = std::time::Instant::now();
             self.waited_ns.store(0, Relaxed);
             // every rank decides alike

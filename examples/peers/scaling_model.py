@@ -11,11 +11,13 @@ costs the rank
       + (P * lat + c_red * (N/P + G)) / R                 (a redistribution every R steps:
                                                            the all-to-all of counts, and
                                                            re-sorting the rank's particles)
-with g = G / (N/P) the ghosts per owned particle and beta = 1 (a ghost costs about one owned
-particle: its pairs with owned ones are computed on both ranks). tau, the serial time per
-particle-step, includes the serial run's own neighbour builds; c_red = 70 ns a particle is what a
-redistribution costs beyond a build (settle-64000 on 2 ranks: 5.5 ms against ~3 ms for the build
-of its 35000 particles). Bricks: cubes (settle) or columns (chute); P need not be a cube or a
+with g = G / (N/P) the ghosts per owned particle and beta = 1, an upper bound: a ghost is not
+integrated and two ghosts make no pair, but it is sorted into the neighbour grid, its pairs with
+owned particles are computed on both ranks, it travels every step, and the ranks wait for each
+other at its update. tau, the serial time per
+particle-step, includes the serial run's own neighbour builds; c_red = 40 ns a particle is what a
+redistribution costs beyond a build (settle-64000 on 2 ranks: 5.3 ms against 3.8 ms for the
+build of its 35800 particles and ghosts). Bricks: cubes (settle) or columns (chute); P need not be a cube or a
 square (the brick's side is then a mean). Speed-up S = tau N / t.
 
     python3 examples/peers/scaling_model.py [lat_us bw_GBps [N]]   (default: a cluster network, 10^6)
@@ -24,8 +26,8 @@ import math
 import sys
 
 # measured on one thread of the 2-core VM (BENCHMARKS.md): ns per particle-step
-TAU = {"settle": 9.0e-9, "chute": 99e-9}
-# this machine's MPI (examples/mpi_pingpong.rs): 0.10 us, 15 GB/s; a cluster: 1.5 us, 10 GB/s
+TAU = {"settle": 8.6e-9, "chute": 97e-9}
+# this machine's MPI (examples/mpi_pingpong.rs): 0.34 us, 23 GB/s; a cluster: 1.5 us, 10 GB/s
 lat = float(sys.argv[1]) * 1e-6 if len(sys.argv) > 1 else 1.5e-6
 bw = float(sys.argv[2]) * 1e9 if len(sys.argv) > 2 else 10e9
 lat_ar = lat
@@ -52,7 +54,7 @@ def step(scene, p):
     g, m = ghosts(scene, p)
     own = N / p
     words = 6 if scene == "settle" else 9  # x, v (and omega with rotation)
-    c_red = 70e-9
+    c_red = 40e-9
     t = TAU[scene] * own * (1 + g / own) + m * lat + words * 8 * g / bw
     t += 2 * lat_ar * math.log2(p) + (p * lat + c_red * (own + g)) / R
     return t, g / own
