@@ -192,6 +192,26 @@ impl PassOut {
 
 impl ParticleCtx<'_> {
     fn run<const FRICTION: bool, const PERIODIC: bool>(&self, start: usize, st: ParticleState) -> PassOut {
+        if self.ghost.is_empty() {
+            return self.run_all::<FRICTION, PERIODIC>(start, st);
+        }
+        // the runs of a rank's own particles between its ghosts (which lie in runs: a slab of
+        // cells), one at a time
+        let ghost = &self.ghost[start..start + st.pos.len()];
+        let (mut out, mut rest, mut at) = (PassOut::default(), st, 0);
+        while at < ghost.len() {
+            let own = at + ghost[at..].iter().take_while(|&&g| g).count();
+            let end = own + ghost[own..].iter().take_while(|&&g| !g).count();
+            let (_, r) = rest.split_at(own - at);
+            let (run, r) = r.split_at(end - own);
+            out = PassOut::merge(out, self.run_all::<FRICTION, PERIODIC>(start + own, run));
+            (rest, at) = (r, end);
+        }
+        out
+    }
+
+    /// [`ParticleCtx::run`] on every particle of `st`.
+    fn run_all<const FRICTION: bool, const PERIODIC: bool>(&self, start: usize, st: ParticleState) -> PassOut {
         // the loop is compiled for each combination, so nothing is re-tested per particle
         match (self.kin, self.forces) {
             (Some(k), true) => self.run_kin::<FRICTION, PERIODIC, true>(k, start, st),
@@ -241,14 +261,10 @@ impl ParticleCtx<'_> {
         assert!(!(FRICTION || ROTATION) || (ang_vel.len() == n && torque.len() == n && orientation.len() == n));
         let inv_mass = &self.inv_mass[start..start + n];
         let inv_inertia = &self.inv_inertia[start..start + n];
-        let ghost = self.ghost.get(start..start + n).unwrap_or(&[]);
         let Kinematics { pending, before, dt, orientation: orient, .. } = self.kin.unwrap_or(Kinematics::NONE);
         let mut out = PassOut::default();
         let (mut max2, mut sum2, mut drift2) = (0.0f64, 0.0f64, 0.0f64);
         for o in 0..n {
-            if !ghost.is_empty() && ghost[o] {
-                continue;
-            }
             let im = inv_mass[o];
             let mut v = vel[o];
             if KIN {
