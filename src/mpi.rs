@@ -391,6 +391,34 @@ impl Bricks {
     }
 }
 
+/// At most [`CUT_SAMPLES`] of a rank's `n` particles (coordinate, weight), every k-th, as
+/// message words (coordinate, weight × k): a sample stands for the k particles it was drawn
+/// from, and ranks of different sizes sample at different strides.
+fn cut_sample(particles: impl Iterator<Item = (f64, f64)>, n: usize) -> Vec<f64> {
+    let stride = n.div_ceil(CUT_SAMPLES).max(1);
+    particles.step_by(stride).flat_map(|(x, w)| [x, w * stride as f64]).collect()
+}
+
+/// The d + 1 faces of an axis cut into `d` bricks of equal weight: `outer` at the ends, inside
+/// the coordinates where the sorted samples' weight (every rank's [`cut_sample`], `all`)
+/// reaches t/d of the total.
+fn quantile_cuts(all: &[f64], d: usize, outer: (f64, f64)) -> Vec<f64> {
+    let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
+    sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
+    let total: f64 = sample.iter().map(|w| w[1]).sum();
+    let mut c = vec![outer.0];
+    let (mut at, mut sum) = (0, 0.0);
+    for t in 1..d {
+        while at < sample.len() && sum + sample[at][1] <= total * t as f64 / d as f64 {
+            sum += sample[at][1];
+            at += 1;
+        }
+        c.push(sample.get(at).map_or(0.0, |w| w[0]));
+    }
+    c.push(outer.1);
+    c
+}
+
 /// The factorisation d₀ d₁ d₂ = k with the least cut area in a box of sides `size` (cuts of a
 /// periodic axis wrap around: d of them, else d − 1); flat axes (size 0) are not cut. A cut
 /// across gravity counts up to [`ALONG_GRAVITY`] times its area: particles fall and flow across
@@ -601,32 +629,14 @@ impl Decomposition {
         let size = [0, 1, 2].map(|a| period[a].map_or((hi[a] - lo[a]).max(0.0), |(l, h)| h - l));
         let dims = brick_dims(self.size, size, period.map(|q| q.is_some()), sim.gravity);
         let owned: Vec<usize> = self.owned().collect();
-        let stride = owned.len().div_ceil(CUT_SAMPLES).max(1);
         let cuts = [0, 1, 2].map(|a| {
             if dims[a] == 1 {
                 return vec![f64::NEG_INFINITY, f64::INFINITY];
             }
-            // (coordinate, weight) of a sample, sorted; cut where the weight reaches t/d
-            // (a sample stands for `stride` particles: ranks sample at different strides)
-            let mine: Vec<f64> =
-                owned.iter().step_by(stride).flat_map(|&i| [p.pos[i][a], weight[i] * stride as f64]).collect();
+            let mine = cut_sample(owned.iter().map(|&i| (p.pos[i][a], weight[i])), owned.len());
             let all = if self.whole { mine } else { self.gather_all(&mine) };
-            let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
-            sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
-            let total: f64 = sample.iter().map(|w| w[1]).sum();
             // the outer faces: a periodic axis' interval (its images lie beyond), else open
-            let (first, last) = period[a].unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-            let mut c = vec![first];
-            let (mut at, mut sum) = (0, 0.0);
-            for t in 1..dims[a] {
-                while at < sample.len() && sum + sample[at][1] <= total * t as f64 / dims[a] as f64 {
-                    sum += sample[at][1];
-                    at += 1;
-                }
-                c.push(sample.get(at).map_or(0.0, |w| w[0]));
-            }
-            c.push(last);
-            c
+            quantile_cuts(&all, dims[a], period[a].unwrap_or((f64::NEG_INFINITY, f64::INFINITY)))
         });
         Bricks { dims, cuts, period }
     }
@@ -1201,5 +1211,96 @@ impl Decomposition {
         whole.particles = q;
         whole.sum_wall_forces();
         Some(whole)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::ParticleData;
+
+    /// Two ranks of 40000 and 20000 particles of equal weight, side by side along x, sample at
+    /// strides 3 and 2: the cut between two bricks must fall where the 30000th particle lies,
+    /// as if every particle had been counted (samples of weight 1 put it at the 35000th).
+    #[test]
+    fn ranks_that_sample_at_different_strides_are_weighed_alike() {
+        let a: Vec<(f64, f64)> = (0..40000).map(|i| (i as f64 / 40000.0, 1.0)).collect();
+        let b: Vec<(f64, f64)> = (0..20000).map(|i| (1.0 + i as f64 / 20000.0, 1.0)).collect();
+        let mut all = cut_sample(a.iter().copied(), a.len());
+        all.extend(cut_sample(b.iter().copied(), b.len()));
+        assert!(all.len() / 2 < 30000, "the ranks sample their particles, not count them");
+        let c = quantile_cuts(&all, 2, (f64::NEG_INFINITY, f64::INFINITY));
+        assert_eq!(c.len(), 3);
+        assert!((c[1] - 0.75).abs() < 1e-3, "cut at {}", c[1]);
+        // weights count too: the second rank's particles weighing 3 move the cut into it
+        let heavy: Vec<(f64, f64)> = b.iter().map(|&(x, _)| (x, 3.0)).collect();
+        let mut all = cut_sample(a.iter().copied(), a.len());
+        all.extend(cut_sample(heavy.iter().copied(), heavy.len()));
+        let c = quantile_cuts(&all, 2, (0.0, 2.0));
+        assert_eq!((c[0], c[2]), (0.0, 2.0));
+        assert!((c[1] - (1.0 + 1.0 / 6.0)).abs() < 1e-3, "cut at {}", c[1]);
+    }
+
+    fn particles(n: usize, x0: f64) -> Particles {
+        let mut p = Particles::default();
+        for i in 0..n {
+            let d = ParticleData { position: Vec3::new(x0 + i as f64, 0.0, 0.0), radius: 0.5, ..Default::default() };
+            p.push(&d, 2.0, 3.0);
+        }
+        p
+    }
+
+    /// What stays and what arrived interleave by key; a ghost gets inverse mass and inertia 0;
+    /// each slot says where it came from, and `index_of` finds every id.
+    #[test]
+    fn a_merge_interleaves_by_key_and_zeroes_the_ghosts_inverses() {
+        let old = particles(4, 0.0);
+        let keys = [10, 20, 30, 40];
+        // slots 0 and 2 stay (2 as a ghost); two records arrive, keys 15 (owned) and 35 (ghost)
+        let sent = particles(6, 100.0);
+        let mut words = Vec::new();
+        for (i, key) in [(4, 15), (5, 35)] {
+            put_particle(&mut words, &sent, i, key, (sent.inv_mass[i], sent.inv_inertia[i]));
+        }
+        let arrived: Vec<(Record, bool)> =
+            words.chunks_exact(PARTICLE_WORDS).zip([false, true]).map(|(w, g)| (Record(w), g)).collect();
+        let (q, key, ghost, from_old) = merge_particles(&old, &keys, &[(0, false), (2, true)], &arrived, 6);
+        assert_eq!(key, [10, 15, 30, 35]);
+        assert_eq!(ghost, [false, false, true, true]);
+        assert_eq!(from_old, [0, u32::MAX, 2, u32::MAX]);
+        assert_eq!(q.id, [0, 4, 2, 5]);
+        assert_eq!(q.pos.iter().map(|x| x.x).collect::<Vec<_>>(), [0.0, 104.0, 2.0, 105.0]);
+        assert_eq!(q.inv_mass, [0.5, 0.5, 0.0, 0.0]);
+        assert_eq!(q.inv_inertia[..2], [1.0 / 3.0; 2]);
+        assert_eq!(q.inv_inertia[2..], [0.0; 2]);
+        for (slot, &id) in q.id.iter().enumerate() {
+            assert_eq!(q.index_of[id as usize], slot as u32);
+        }
+        assert_eq!(q.index_of[1], u32::MAX);
+    }
+
+    /// Two bricks across a periodic x of [0, 10) cut at 5: a particle near either face of its
+    /// brick (the cut, or the periodic end) is a ghost of the other rank; one in the middle is
+    /// nobody's.
+    #[test]
+    fn ghosts_go_to_the_bricks_whose_faces_they_are_near_periodic_images_included() {
+        let b = Bricks {
+            dims: [2, 1, 1],
+            cuts: [
+                vec![0.0, 5.0, 10.0],
+                vec![f64::NEG_INFINITY, f64::INFINITY],
+                vec![f64::NEG_INFINITY, f64::INFINITY],
+            ],
+            period: [Some((0.0, 10.0)), None, None],
+        };
+        let mut out = Vec::new();
+        for (x, owner, ghost_of) in
+            [(2.5, 0, None), (4.5, 0, Some(1)), (0.5, 0, Some(1)), (9.5, 1, Some(0)), (5.2, 1, Some(0))]
+        {
+            let p = Vec3::new(x, 0.0, 0.0);
+            assert_eq!(b.owner(&p), owner, "x = {x}");
+            b.ghost_ranks(&p, 1.0, owner, &mut out);
+            assert_eq!(out, ghost_of.into_iter().collect::<Vec<_>>(), "x = {x}");
+        }
     }
 }
