@@ -222,10 +222,10 @@ fn merge_particles(
             },
         );
     }
-    // a ghost's inverses are 0: forces on it move nothing here
-    let ghost: Vec<bool> = order.iter().map(|&(_, g)| g).collect();
     p.inv_mass = merged(&order, |i| old.inv_mass[i], |b| rec(b)[24]);
     p.inv_inertia = merged(&order, |i| old.inv_inertia[i], |b| rec(b)[25]);
+    // a ghost's inverses are 0: forces on it move nothing here
+    let ghost: Vec<bool> = order.iter().map(|&(_, g)| g).collect();
     for (slot, _) in ghost.iter().enumerate().filter(|(_, g)| **g) {
         (p.inv_mass[slot], p.inv_inertia[slot]) = (0.0, 0.0);
     }
