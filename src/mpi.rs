@@ -516,7 +516,8 @@ pub struct Decomposition {
     /// Step of the last cut into bricks, and whether it weighed the particles by their pairs.
     cut_step: u64,
     weighed: bool,
-    /// Since the last cut: when it was, and the seconds spent waiting for other ranks.
+    /// Since the last cut: when it was, and the time spent in messages and collectives (waiting
+    /// for other ranks, mostly; every one of them is timed by [`waiting`]).
     clock: std::time::Instant,
     waited_ns: AtomicU64,
     /// `DEM_MPI_TRACE` is set: each redistribution says what moved.
@@ -590,7 +591,7 @@ impl Decomposition {
             return local.to_vec();
         }
         let mut out = vec![0u64; local.len()];
-        world().all_reduce_into(local, &mut out[..], mpi::collective::SystemOperation::sum());
+        self.waiting(|| world().all_reduce_into(local, &mut out[..], mpi::collective::SystemOperation::sum()));
         out
     }
 
@@ -601,7 +602,7 @@ impl Decomposition {
         }
         let mut out = [0.0; 6];
         let neg = [-lo[0], -lo[1], -lo[2], hi[0], hi[1], hi[2]];
-        world().all_reduce_into(&neg[..], &mut out[..], mpi::collective::SystemOperation::max());
+        self.waiting(|| world().all_reduce_into(&neg[..], &mut out[..], mpi::collective::SystemOperation::max()));
         ([-out[0], -out[1], -out[2]], [out[3], out[4], out[5]])
     }
 
@@ -649,7 +650,7 @@ impl Decomposition {
     /// Every rank's `mine`, concatenated in rank order, on every rank.
     fn gather_all(&self, mine: &[f64]) -> Vec<f64> {
         let out: Vec<Vec<f64>> = (0..self.size).map(|_| mine.to_vec()).collect();
-        exchange(&out).concat()
+        self.waiting(|| exchange(&out)).concat()
     }
 
     /// The first keys of the whole scene's force blocks after the first.
@@ -718,7 +719,7 @@ impl Domain for Decomposition {
         }
         let mine = [if x.is_nan() { f64::NEG_INFINITY } else { x }, if x.is_nan() { 1.0 } else { 0.0 }];
         let mut out = [0.0; 2];
-        world().all_reduce_into(&mine[..], &mut out[..], mpi::collective::SystemOperation::max());
+        self.waiting(|| world().all_reduce_into(&mine[..], &mut out[..], mpi::collective::SystemOperation::max()));
         if out[1] > 0.0 { f64::NAN } else { out[0] }
     }
 
@@ -727,7 +728,7 @@ impl Domain for Decomposition {
             return x;
         }
         let mut all = vec![0.0; self.size];
-        world().all_gather_into(&x, &mut all[..]);
+        self.waiting(|| world().all_gather_into(&x, &mut all[..]));
         all.iter().sum()
     }
 
@@ -881,8 +882,7 @@ impl Decomposition {
             r_hi = r_hi.max(p.radius[i]);
             count += 1;
         }
-        // (the first collective of a rebuild: the time this rank waits for the others' step)
-        let (lo, hi) = self.waiting(|| self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]));
+        let (lo, hi) = self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]);
         sim.radius_whole = Some(if count == 0 && lo[0].is_infinite() { (0.0, 0.0) } else { (lo[0], hi[0]) });
         self.whole_len = self.sum_counts(&[count])[0] as usize;
         // the skin of the lists to come, and the ghost layer it needs
@@ -1008,7 +1008,8 @@ impl Decomposition {
                 put_wall(&mut out[owner_of[i]].walls, p.id[i], wc);
             }
         }
-        let got = if self.whole { Vec::new() } else { exchange(&out.iter().map(Message::pack).collect::<Vec<_>>()) };
+        let packed: Vec<Vec<f64>> = if self.whole { Vec::new() } else { out.iter().map(Message::pack).collect() };
+        let got = if self.whole { Vec::new() } else { self.waiting(|| exchange(&packed)) };
 
         // the new local set, in key order: what stays (already in key order) merged with what
         // arrived
@@ -1152,7 +1153,7 @@ impl Decomposition {
         } else {
             out[0] = packed;
         }
-        let got = exchange(&out);
+        let got = self.waiting(|| exchange(&out));
         if self.rank != 0 && !all {
             return None;
         }
