@@ -6,9 +6,9 @@
 //! area: mass falls and flows across such cuts); each axis is cut at quantiles of the work of
 //! the particles along it (a particle's passes, its candidate pairs, its contacts), so the bricks
 //! carry similar work. From 1000 steps after a cut on, they are cut again when a rank's measured
-//! work (its time less its waits for other ranks) exceeds the mean by 3 % (an hourglass
-//! draining, a slower core), the estimates then scaled by each rank's measured seconds per
-//! unit; the cut is not reproducible from run to run, the results are. A rank owns the particles
+//! work (its time less its time in messages and collectives) exceeds the mean by 3 % (an
+//! hourglass draining, a slower core), the estimates then scaled by each rank's measured
+//! seconds per unit; the cut is not reproducible from run to run, the results are. A rank owns the particles
 //! in its brick and keeps copies (ghosts) of the other ranks' particles within 2 r_max + skin of
 //! it, periodic images included; every particle has the allowance skin/2
 //! ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's displacement
