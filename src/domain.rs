@@ -27,6 +27,10 @@ pub trait Domain: Send + Sync {
     fn wants_redistribute(&self) -> bool;
     /// Per local slot: whether it holds a copy of another rank's particle (empty: none does).
     fn ghosts(&self) -> &[bool];
+    /// The runs [begin, end) of local slots the particle pass covers, in storage order: every
+    /// slot that is not a ghost, and ghosts in short gaps between them (their owners' states
+    /// replace what the pass makes of them; ghosts have inverse mass 0, so no force is set).
+    fn pass_runs(&self) -> &[[u32; 2]];
     /// Whether `b` holds on any rank (collective).
     fn any(&self, b: bool) -> bool;
     /// The largest `x` over the ranks (collective; NaN if any is NaN).

@@ -187,60 +187,81 @@ fn merge_particles(
     let idle = |w: &[f64]| w[8..11].iter().chain(&w[18..21]).all(|&x| x == 0.0) && w[11..15] == [1.0, 0.0, 0.0, 0.0];
     let spin = old.spin_stored() || arrived.iter().any(|(r, _)| !idle(r.0));
     let bound = arrived.iter().map(|(r, _)| unword(r.0[1]) as usize + 1).max().unwrap_or(0).max(id_bound);
-    // the merged order first (Ok: an old slot, Err: an arrived record), then one array at a time
-    let mut order: Vec<(Result<u32, u32>, bool)> = Vec::with_capacity(n);
+    // the merged order first, as runs (Ok: consecutive old slots from this one, Err: an
+    // arrived record), with the ghost flags and the old slots; then one array at a time
+    let mut runs: Vec<(Result<u32, u32>, u32)> = Vec::new();
+    let mut ghost = Vec::with_capacity(n);
+    let mut from_old = Vec::with_capacity(n);
     let (mut a, mut b) = (0, 0);
     while a < keep.len() || b < arrived.len() {
         if b == arrived.len() || (a < keep.len() && keys[keep[a].0] < arrived[b].0.key()) {
-            order.push((Ok(keep[a].0 as u32), keep[a].1));
+            let (i, g) = (keep[a].0 as u32, keep[a].1);
+            match runs.last_mut() {
+                Some((Ok(first), len)) if *first + *len == i => *len += 1,
+                _ => runs.push((Ok(i), 1)),
+            }
+            ghost.push(g);
+            from_old.push(i);
             a += 1;
         } else {
-            order.push((Err(b as u32), arrived[b].1));
+            runs.push((Err(b as u32), 1));
+            ghost.push(arrived[b].1);
+            from_old.push(u32::MAX);
             b += 1;
         }
     }
     let rec = |b: u32| arrived[b as usize].0.0;
-    let mut p = Particles {
-        pos: merged(&order, |i| old.pos[i], |b| vec3(&rec(b)[2..5])),
-        vel: merged(&order, |i| old.vel[i], |b| vec3(&rec(b)[5..8])),
-        force: merged(&order, |i| old.force[i], |b| vec3(&rec(b)[15..18])),
-        radius: merged(&order, |i| old.radius[i], |b| rec(b)[21]),
-        species: merged(&order, |i| old.species[i], |b| unword(rec(b)[22]) as u32),
-        mass: merged(&order, |i| old.mass[i], |b| rec(b)[23]),
-        index_of: vec![u32::MAX; bound.max(old.index_of.len())],
-        ..Default::default()
-    };
+    let (mut p, mut key) = (Particles::default(), Vec::new());
+    merged(&mut p.pos, &runs, n, &old.pos, Vec3::zeros(), |b| vec3(&rec(b)[2..5]));
+    merged(&mut p.vel, &runs, n, &old.vel, Vec3::zeros(), |b| vec3(&rec(b)[5..8]));
+    merged(&mut p.force, &runs, n, &old.force, Vec3::zeros(), |b| vec3(&rec(b)[15..18]));
+    merged(&mut p.radius, &runs, n, &old.radius, 0.0, |b| rec(b)[21]);
+    merged(&mut p.species, &runs, n, &old.species, 0, |b| unword(rec(b)[22]) as u32);
+    merged(&mut p.mass, &runs, n, &old.mass, 0.0, |b| rec(b)[23]);
     if spin {
-        p.ang_vel = merged(&order, |i| old.angular_velocity_of(i), |b| vec3(&rec(b)[8..11]));
-        p.torque = merged(&order, |i| old.torque_of(i), |b| vec3(&rec(b)[18..21]));
-        p.orientation = merged(
-            &order,
-            |i| old.orientation_of(i),
-            |b| {
-                let w = rec(b);
-                Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] }
-            },
-        );
+        // where the old storage has no rotational state, its particles have the idle one
+        merged(&mut p.ang_vel, &runs, n, &old.ang_vel, Vec3::zeros(), |b| vec3(&rec(b)[8..11]));
+        merged(&mut p.torque, &runs, n, &old.torque, Vec3::zeros(), |b| vec3(&rec(b)[18..21]));
+        merged(&mut p.orientation, &runs, n, &old.orientation, Quat::IDENTITY, |b| {
+            let w = rec(b);
+            Quat { q0: w[11], q1: w[12], q2: w[13], q3: w[14] }
+        });
     }
-    p.inv_mass = merged(&order, |i| old.inv_mass[i], |b| rec(b)[24]);
-    p.inv_inertia = merged(&order, |i| old.inv_inertia[i], |b| rec(b)[25]);
+    merged(&mut p.inv_mass, &runs, n, &old.inv_mass, 0.0, |b| rec(b)[24]);
+    merged(&mut p.inv_inertia, &runs, n, &old.inv_inertia, 0.0, |b| rec(b)[25]);
     // a ghost's inverses are 0: forces on it move nothing here
-    let ghost: Vec<bool> = order.iter().map(|&(_, g)| g).collect();
     for (slot, _) in ghost.iter().enumerate().filter(|(_, g)| **g) {
         (p.inv_mass[slot], p.inv_inertia[slot]) = (0.0, 0.0);
     }
-    p.id = merged(&order, |i| old.id[i], |b| unword(rec(b)[1]) as u32);
+    merged(&mut p.id, &runs, n, &old.id, 0, |b| unword(rec(b)[1]) as u32);
+    p.index_of = vec![u32::MAX; bound.max(old.index_of.len())];
     for (slot, &id) in p.id.iter().enumerate() {
         p.index_of[id as usize] = slot as u32;
     }
-    let key = merged(&order, |i| keys[i], |b| unword(rec(b)[0]));
-    let from_old = order.iter().map(|&(s, _)| s.unwrap_or(u32::MAX)).collect();
+    merged(&mut key, &runs, n, keys, 0, |b| unword(rec(b)[0]));
     (p, key, ghost, from_old)
 }
 
-/// One array of the merged storage: per slot of `order`, `old(slot)` or `new(record)`.
-fn merged<T>(order: &[(Result<u32, u32>, bool)], old: impl Fn(usize) -> T, new: impl Fn(u32) -> T) -> Vec<T> {
-    order.iter().map(|&(s, _)| s.map_or_else(&new, |i| old(i as usize))).collect()
+/// One array of the merged storage (`n` slots) into the empty `out`: the runs of `old` (or `idle` values
+/// where `old` is not stored) and `new(record)` for the records, in the order of `runs`.
+fn merged<T: Copy>(
+    out: &mut Vec<T>,
+    runs: &[(Result<u32, u32>, u32)],
+    n: usize,
+    old: &[T],
+    idle: T,
+    new: impl Fn(u32) -> T,
+) {
+    out.reserve(n);
+    for &(s, len) in runs {
+        match s {
+            Ok(i) => match old.get(i as usize..(i + len) as usize) {
+                Some(run) => out.extend_from_slice(run),
+                None => out.extend(std::iter::repeat_n(idle, len as usize)),
+            },
+            Err(b) => out.push(new(b)),
+        }
+    }
 }
 
 fn put_spring(b: &mut Vec<f64>, ids: (u32, u32), h: &History) {
@@ -348,21 +369,29 @@ impl Bricks {
         self.rank_of([0, 1, 2].map(|a| self.index(a, x[a])))
     }
 
+    /// The rank owning position x; in `out` the other ranks whose brick, widened by `margin`,
+    /// holds x or one of its periodic images, increasing.
+    fn place(&self, x: &Vec3, margin: f64, out: &mut Vec<usize>) -> usize {
+        out.clear();
+        let ix = [0, 1, 2].map(|a| self.index(a, x[a]));
+        let owner = self.rank_of(ix);
+        // most particles are deeper inside their brick than the margin on every axis: no
+        // other brick's widened box reaches them (a periodic axis' images lie a period away)
+        let inside = (0..3).all(|a| {
+            let (c, b) = (&self.cuts[a], ix[a]);
+            let wraps = self.period[a].is_some() && self.dims[a] > 1;
+            (self.dims[a] == 1 && !wraps) || (x[a] >= c[b] + margin && x[a] < c[b + 1] - margin)
+        });
+        if !inside {
+            self.ghost_ranks(x, margin, owner, out);
+        }
+        owner
+    }
+
     /// The ranks (other than `owner`) whose brick, widened by `margin`, holds x or one of its
     /// periodic images, increasing.
     fn ghost_ranks(&self, x: &Vec3, margin: f64, owner: usize, out: &mut Vec<usize>) {
         out.clear();
-        // most particles are deeper inside their brick than the margin on every axis: no
-        // other brick's widened box reaches them (a periodic axis' images lie a period away)
-        let inside = (0..3).all(|a| {
-            let c = &self.cuts[a];
-            let b = self.index(a, x[a]);
-            let wraps = self.period[a].is_some() && self.dims[a] > 1;
-            (self.dims[a] == 1 && !wraps) || (x[a] >= c[b] + margin && x[a] < c[b + 1] - margin)
-        });
-        if inside {
-            return;
-        }
         let mut along: [Vec<usize>; 3] = Default::default();
         for a in 0..3 {
             let c = &self.cuts[a];
@@ -487,6 +516,11 @@ pub fn start() -> Option<mpi::environment::Universe> {
 /// The Open MPI parameter of how its shared-memory transport copies a large message.
 const SINGLE_COPY: &str = "OMPI_MCA_btl_vader_single_copy_mechanism";
 
+/// Ghosts between two runs of owned slots that the particle pass covers, up to this many: a
+/// cell that a cut crosses interleaves the two sides' particles, and one run a few slots long
+/// costs more than drifting the ghosts between (harmless: their owners' states replace them).
+const PASS_GAP: usize = 8;
+
 /// One rank's side of the decomposition ([`Domain`]).
 pub struct Decomposition {
     rank: usize,
@@ -496,6 +530,8 @@ pub struct Decomposition {
     bricks: Option<Bricks>,
     /// Per local slot: a copy of another rank's particle.
     ghost: Vec<bool>,
+    /// The runs [begin, end) of slots the particle pass covers ([`Domain::pass_runs`]).
+    pass_runs: Vec<[u32; 2]>,
     /// Per local slot: its place in the whole scene's order.
     key: Vec<u64>,
     /// The keys are the storage indices of a whole scene 0..n (before the first reorder).
@@ -555,6 +591,7 @@ impl Decomposition {
             whole: true,
             bricks: None,
             ghost: vec![false; n],
+            pass_runs: vec![[0, n as u32]],
             key: (0..n as u64).collect(),
             dense: true,
             block_keys: None,
@@ -609,6 +646,20 @@ impl Decomposition {
     /// The slots this rank owns.
     fn owned(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.ghost.len()).filter(|&i| !self.ghost[i])
+    }
+
+    /// Take `ghost` as the ghost flags of the slots, and find the runs of the particle pass.
+    fn set_ghosts(&mut self, ghost: Vec<bool>) {
+        self.pass_runs.clear();
+        let mut at = 0;
+        while let Some(b) = ghost[at..].iter().position(|&g| !g).map(|b| at + b) {
+            at = ghost[b..].iter().position(|&g| g).map_or(ghost.len(), |e| b + e);
+            match self.pass_runs.last_mut() {
+                Some(last) if b - last[1] as usize <= PASS_GAP => last[1] = at as u32,
+                _ => self.pass_runs.push([b as u32, at as u32]),
+            }
+        }
+        self.ghost = ghost;
     }
 
     /// Cut the box into bricks by the owned particles' coordinates.
@@ -698,6 +749,10 @@ impl Domain for Decomposition {
 
     fn ghosts(&self) -> &[bool] {
         &self.ghost
+    }
+
+    fn pass_runs(&self) -> &[[u32; 2]] {
+        &self.pass_runs
     }
 
     fn wants_redistribute(&self) -> bool {
@@ -853,7 +908,7 @@ impl Domain for Decomposition {
         *sim = whole;
         let n = sim.particles.len();
         self.whole = true;
-        self.ghost = vec![false; n];
+        self.set_ghosts(vec![false; n]);
         self.key = (0..n as u64).collect();
         self.dense = true;
         self.block_keys = None;
@@ -868,7 +923,7 @@ impl Decomposition {
         let n = sim.particles.len();
         if self.whole {
             // the scene held whole is in its serial storage order, whatever was added to it
-            self.ghost = vec![false; n];
+            self.set_ghosts(vec![false; n]);
             self.key = (0..n as u64).collect();
             self.dense = true;
             self.block_keys = None;
@@ -950,9 +1005,8 @@ impl Decomposition {
         // per rank, the slots staying here whose ghosts it will hold
         let mut send_old: Vec<Vec<u32>> = vec![Vec::new(); self.size];
         for i in self.owned() {
-            let o = bricks.owner(&p.pos[i]);
+            let o = bricks.place(&p.pos[i], margin, &mut targets);
             owner_of[i] = o;
-            bricks.ghost_ranks(&p.pos[i], margin, o, &mut targets);
             let inv = (p.inv_mass[i], p.inv_inertia[i]);
             if o == me {
                 keep.push((i, false));
@@ -1043,7 +1097,7 @@ impl Decomposition {
         keep.sort_by_key(|&(i, _)| self.key[i]);
         let (q, key, ghost, from_old) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
         self.key = key;
-        self.ghost = ghost;
+        self.set_ghosts(ghost);
         drop(records);
 
         // who updates whose ghosts, in key order on both sides: what stayed sends where it did
@@ -1060,7 +1114,7 @@ impl Decomposition {
             if g {
                 self.recv[bricks.owner(&q.pos[i])].push(i as u32);
             } else if old == u32::MAX {
-                bricks.ghost_ranks(&q.pos[i], margin, me, &mut targets);
+                bricks.place(&q.pos[i], margin, &mut targets);
                 for &s in &targets {
                     self.send[s].push(i as u32);
                 }
@@ -1300,6 +1354,9 @@ mod tests {
         {
             let p = Vec3::new(x, 0.0, 0.0);
             assert_eq!(b.owner(&p), owner, "x = {x}");
+            assert_eq!(b.place(&p, 1.0, &mut out), owner, "x = {x}");
+            assert_eq!(out, ghost_of.into_iter().collect::<Vec<_>>(), "x = {x}");
+            // the full search agrees with the shortcut for the particles inside
             b.ghost_ranks(&p, 1.0, owner, &mut out);
             assert_eq!(out, ghost_of.into_iter().collect::<Vec<_>>(), "x = {x}");
         }

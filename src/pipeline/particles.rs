@@ -36,9 +36,10 @@ impl Simulation {
         let crate::particles::Particles {
             pos, vel, force, ang_vel, torque, orientation, inv_mass, inv_inertia, ..
         } = &mut self.particles;
-        let ghost = self.domain.0.as_ref().map_or(&[][..], |d| d.ghosts());
+        // a rank holding the whole scene (what a script added to it included) owns all of it
+        let owned = self.domain.0.as_ref().filter(|d| !d.wants_redistribute()).map(|d| d.pass_runs());
         let ctx = ParticleCtx {
-            ghost,
+            owned,
             kin,
             forces,
             mi: &mi,
@@ -169,9 +170,10 @@ struct ParticleCtx<'a> {
     drag: f64,
     inv_mass: &'a [f64],
     inv_inertia: &'a [f64],
-    /// Per particle, a copy of another rank's (empty: none is): its owner moves it, and the
-    /// forces on it are scratch.
-    ghost: &'a [bool],
+    /// The runs [begin, end) of the particles to pass over (None: all): a rank's own
+    /// ([`crate::domain::Domain::pass_runs`]); the others are ghosts, copies of other ranks'
+    /// particles: their owners move them, and the forces on them are scratch.
+    owned: Option<&'a [[u32; 2]]>,
 }
 
 /// What a run of the particle pass found.
@@ -191,21 +193,24 @@ impl PassOut {
 }
 
 impl ParticleCtx<'_> {
+    /// The particles start.. of `st` in the runs to pass over.
     fn run<const FRICTION: bool, const PERIODIC: bool>(&self, start: usize, st: ParticleState) -> PassOut {
-        if self.ghost.is_empty() {
+        let Some(runs) = self.owned else {
             return self.run_all::<FRICTION, PERIODIC>(start, st);
-        }
-        // the runs of a rank's own particles between its ghosts (which lie in runs: a slab of
-        // cells), one at a time
-        let ghost = &self.ghost[start..start + st.pos.len()];
-        let (mut out, mut rest, mut at) = (PassOut::default(), st, 0);
-        while at < ghost.len() {
-            let own = at + ghost[at..].iter().take_while(|&&g| g).count();
-            let end = own + ghost[own..].iter().take_while(|&&g| !g).count();
-            let (_, r) = rest.split_at(own - at);
-            let (run, r) = r.split_at(end - own);
-            out = PassOut::merge(out, self.run_all::<FRICTION, PERIODIC>(start + own, run));
-            (rest, at) = (r, end);
+        };
+        // the runs of owned particles between the ghosts (which lie in runs: a slab of cells),
+        // cut to this chunk, one at a time
+        let end = start + st.pos.len();
+        let (mut out, mut rest, mut at) = (PassOut::default(), st, start);
+        for r in &runs[runs.partition_point(|r| r[1] as usize <= start)..] {
+            let (b, e) = ((r[0] as usize).max(start), (r[1] as usize).min(end));
+            if b >= end {
+                break;
+            }
+            let (_, tail) = rest.split_at(b - at);
+            let (run, tail) = tail.split_at(e - b);
+            out = PassOut::merge(out, self.run_all::<FRICTION, PERIODIC>(b, run));
+            (rest, at) = (tail, e);
         }
         out
     }
