@@ -39,14 +39,17 @@ pub trait Domain: Send + Sync {
     fn sum(&self, x: f64) -> f64;
     /// After the drift: the ghosts take their owners' positions and velocities, and angular
     /// velocities with `rotation` (collective); a ghost its owner's periodic boundary moved is
-    /// marked wrapped in `nb`, as the owner marks it.
+    /// marked wrapped in `nb`, as the owner marks it. With `stale` (whether this rank's lists
+    /// must be rebuilt), whether any rank's must, where the update's messages can say it (each
+    /// rank sends to every other; else `None`, and [`Domain::any`] must ask).
     fn update_ghosts(
         &mut self,
         p: &mut Particles,
         nb: &mut crate::neighbor::NeighborList,
         mi: &crate::boundary::MinImage,
         rotation: bool,
-    );
+        stale: Option<bool>,
+    ) -> Option<bool>;
     /// Before the neighbour lists are rebuilt: particles move to the ranks whose part of space
     /// they are in, with their contact histories, ghosts are chosen again, and the lists are
     /// rebuilt (collective).

@@ -546,6 +546,8 @@ pub struct Decomposition {
     /// and ω where integrated, per particle); kept from step to step.
     ghost_out: Vec<Vec<f64>>,
     ghost_in: Vec<Vec<f64>>,
+    /// Every rank sends ghosts to every other and receives ghosts from it.
+    all_neighbours: bool,
     /// Particles in the whole scene, and one more than the largest id.
     whole_len: usize,
     id_bound: usize,
@@ -599,6 +601,7 @@ impl Decomposition {
             recv: Vec::new(),
             ghost_out: Vec::new(),
             ghost_in: Vec::new(),
+            all_neighbours: false,
             whole_len: n,
             id_bound: sim.particles.index_of.len(),
             cut_step: 0,
@@ -787,10 +790,19 @@ impl Domain for Decomposition {
         all.iter().sum()
     }
 
-    fn update_ghosts(&mut self, p: &mut Particles, nb: &mut NeighborList, mi: &MinImage, rotation: bool) {
+    fn update_ghosts(
+        &mut self,
+        p: &mut Particles,
+        nb: &mut NeighborList,
+        mi: &MinImage,
+        rotation: bool,
+        stale: Option<bool>,
+    ) -> Option<bool> {
         if self.whole {
-            return;
+            return None;
         }
+        // a message to every other rank: the first word of each carries `stale`
+        let flag = stale.filter(|_| self.all_neighbours);
         // ω travels where it is integrated (the model is the same on every rank)
         let spin = rotation;
         let words = if spin { 9 } else { 6 };
@@ -801,8 +813,14 @@ impl Domain for Decomposition {
         let (out, got) = (&mut self.ghost_out, &mut self.ghost_in);
         out.resize_with(self.size, Vec::new);
         got.resize_with(self.size, Vec::new);
+        let head = flag.is_some() as usize;
         for (b, slots) in out.iter_mut().zip(&self.send) {
             b.clear();
+            if let Some(f) = flag
+                && !slots.is_empty()
+            {
+                b.push(f as u8 as f64);
+            }
             for &i in slots {
                 let i = i as usize;
                 b.extend_from_slice(p.pos[i].as_slice());
@@ -813,11 +831,16 @@ impl Domain for Decomposition {
             }
         }
         for (b, slots) in got.iter_mut().zip(&self.recv) {
-            b.resize(slots.len() * words, 0.0);
+            b.resize(if slots.is_empty() { 0 } else { head + slots.len() * words }, 0.0);
         }
         waiting(&self.waited_ns, || exchange_with_neighbours(out, got));
         let mut newly = false;
+        let mut any = flag;
         for (slots, b) in self.recv.iter().zip(got.iter()) {
+            if let (Some(a), Some(&w)) = (any.as_mut(), b.first()) {
+                *a |= w != 0.0;
+            }
+            let b = b.get(head..).unwrap_or_default();
             for (&i, w) in slots.iter().zip(b.chunks_exact(words)) {
                 let i = i as usize;
                 let x = vec3(&w[0..3]);
@@ -836,13 +859,12 @@ impl Domain for Decomposition {
                 if spin {
                     p.ang_vel[i] = vec3(&w[6..9]);
                 }
-                // a mass update from the species leaves a ghost's inverses alone
-                (p.inv_mass[i], p.inv_inertia[i]) = (0.0, 0.0);
             }
         }
         if newly {
             nb.refresh_wrapped_list();
         }
+        any
     }
 
     fn reorder(&mut self, sim: &mut Simulation) {
@@ -1123,7 +1145,12 @@ impl Decomposition {
         for slots in &mut self.send {
             slots.sort_unstable();
         }
+        // whether each rank updates ghosts of every other (then a ghost update can carry the
+        // ranks' flags: no collective needed)
+        let others = |lists: &[Vec<u32>]| lists.iter().enumerate().all(|(r, l)| r == me || !l.is_empty());
+        let mine = others(&self.send) && others(&self.recv);
         self.whole = false;
+        self.all_neighbours = !self.any(!mine);
         if self.block_keys.is_none() {
             self.block_keys = Some(self.find_block_keys());
         }

@@ -81,6 +81,10 @@ impl Default for RunControl<'_> {
     }
 }
 
+/// Steps between the checks of a decomposed run for a stop signal that any rank saw (each an
+/// all-reduce, whose latency a check every step would add to every step).
+pub const STOP_POLL: u64 = 64;
+
 /// Detects a blow-up cheaply. Every step: a scan of the velocities for NaN/∞ and for a runaway
 /// speed, faster than 100 × the largest speed the scene can produce (the initial speeds, the
 /// walls, free fall over the domain, and r ω of the stiffest contact, the speed that makes the
@@ -305,8 +309,11 @@ pub fn run(
                 // frictional ones now: that evaluation cannot be repeated); else nobody
                 let mut s = sim.borrow_mut();
                 let next = s.steps + 1;
-                // the ranks of a decomposed run stop at the same step, whichever saw the signal
-                stopping = s.any_rank(ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)));
+                // the ranks of a decomposed run stop at the same step, whichever saw the signal:
+                // they agree every STOP_POLL steps (a collective each time)
+                let signalled = ctl.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed));
+                stopping =
+                    if s.is_decomposed() { next.is_multiple_of(STOP_POLL) && s.any_rank(signalled) } else { signalled };
                 let last = s.time + s.time_step >= t_end || ctl.max_steps.is_some_and(|m| summary.steps + 1 >= m);
                 let records = if before || writer.is_due(&s, next) || watch.as_ref().is_some_and(|w| w.energy_due(next))
                 {

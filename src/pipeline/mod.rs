@@ -194,6 +194,7 @@ impl Simulation {
     pub fn integrate_before_forces_with(&mut self, fuse_forces: bool) {
         self.resolve_pair_table();
         self.phase.speeds = None;
+        self.phase.stale_anywhere = None;
         if self.steps > 0 && self.steps.is_multiple_of(REORDER_EVERY) {
             if self.is_decomposed() {
                 self.with_domain(|d, s| d.reorder(s));
@@ -217,10 +218,34 @@ impl Simulation {
         }
         let kinematics = Kinematics::new(self, true);
         self.particle_pass(Some(kinematics), fuse_forces);
-        if let Some(d) = self.domain.0.as_mut() {
+        if self.is_decomposed() {
             let mi = MinImage::from_boundaries(&self.boundaries);
-            d.update_ghosts(&mut self.particles, &mut self.contacts.neighbors, &mi, self.contacts.model.rotation);
+            // with the forces fused nothing changes before the evaluation: whether the lists
+            // are stale is known now, and the ghost update may tell the other ranks
+            let stale = fuse_forces.then(|| self.lists_stale(&mi));
+            let d = self.domain.0.as_mut().expect("decomposed");
+            let rotation = self.contacts.model.rotation;
+            self.phase.stale_anywhere =
+                d.update_ghosts(&mut self.particles, &mut self.contacts.neighbors, &mi, rotation, stale);
         }
+    }
+
+    /// Whether this simulation's lists must be rebuilt before the force evaluation: a particle
+    /// moved more than half the skin since the build, the list was invalidated, or the per-pair
+    /// buffers do not fit the model.
+    fn lists_stale(&mut self, mi: &MinImage) -> bool {
+        let c = &self.contacts;
+        let springs_fit =
+            matches!((&c.pair_hist, c.model.rolling), (PairSprings::Sliding(_), false) | (PairSprings::Full(_), true));
+        let np = c.neighbors.pairs.len();
+        let buffers_fit = !c.model.friction || (springs_fit && c.pair_hist.len() == np && c.pair_torque.len() == np);
+        let moved = if self.phase.displacement_checked {
+            self.phase.moved_far
+        } else {
+            self.contacts.neighbors.needs_rebuild(&self.particles, mi)
+        };
+        self.phase.displacement_checked = false;
+        !buffers_fit || !self.contacts.neighbors.is_valid() || moved
     }
 
     /// Step 6: the velocity update after the force evaluation, then t += dt.
@@ -383,25 +408,22 @@ impl Simulation {
         self.contacts.records_deferred = defer;
         self.resolve_pair_table();
         let mi = MinImage::from_boundaries(&self.boundaries);
-        let np = self.contacts.neighbors.pairs.len();
         let friction = self.contacts.model.friction;
-        let c = &self.contacts;
-        let springs_fit =
-            matches!((&c.pair_hist, c.model.rolling), (PairSprings::Sliding(_), false) | (PairSprings::Full(_), true));
-        let buffers_fit = !friction || (springs_fit && c.pair_hist.len() == np && c.pair_torque.len() == np);
-        let moved = if self.phase.displacement_checked {
-            self.phase.moved_far
-        } else {
-            self.contacts.neighbors.needs_rebuild(&self.particles, &mi)
-        };
-        self.phase.displacement_checked = false;
-        let rebuild = !buffers_fit || !self.contacts.neighbors.is_valid() || moved;
-        if let Some(d) = self.domain.0.as_ref() {
+        // the ranks' answer may have come with the ghost update of this step
+        let stale_anywhere = self.phase.stale_anywhere.take();
+        if self.is_decomposed() {
             // every rank rebuilds when one must: particles move between them then
-            if d.wants_redistribute() || d.any(rebuild) {
+            let any = match stale_anywhere {
+                Some(any) => any,
+                None => {
+                    let stale = self.lists_stale(&mi);
+                    self.any_rank(stale)
+                }
+            };
+            if self.domain.0.as_ref().is_some_and(|d| d.wants_redistribute()) || any {
                 self.with_domain(|d, s| d.redistribute(s));
             }
-        } else if rebuild {
+        } else if self.lists_stale(&mi) {
             self.rebuild_neighbors(&mi);
         }
         // body forces, unless step 2 computed them; then the walls (after the rebuild, so their
@@ -584,4 +606,6 @@ pub struct Phase {
     pub(crate) moved_far: bool,
     /// The velocities step 2 produced, for the blow-up check (None if step 2 did not run).
     pub(crate) speeds: Option<SpeedStats>,
+    /// Whether some rank's lists are stale, if its ghost update said so.
+    pub(crate) stale_anywhere: Option<bool>,
 }
