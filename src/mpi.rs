@@ -516,6 +516,11 @@ pub fn start() -> Option<mpi::environment::Universe> {
 /// The Open MPI parameter of how its shared-memory transport copies a large message.
 const SINGLE_COPY: &str = "OMPI_MCA_btl_vader_single_copy_mechanism";
 
+/// The ghost layer's slack in skins: ghosts are chosen within 2 r_max + (1 + this) skin of a
+/// brick, so that the next rebuild or two need not choose them again
+/// ([`Decomposition::ghosts_still_cover`]).
+const GHOST_SLACK: f64 = 1.5;
+
 /// Ghosts between two runs of owned slots that the particle pass covers, up to this many: a
 /// cell that a cut crosses interleaves the two sides' particles, and one run a few slots long
 /// costs more than drifting the ghosts between (harmless: their owners' states replace them).
@@ -548,6 +553,9 @@ pub struct Decomposition {
     ghost_in: Vec<Vec<f64>>,
     /// Every rank sends ghosts to every other and receives ghosts from it.
     all_neighbours: bool,
+    /// The positions of the local slots when the ghosts were chosen, and the margin they were
+    /// chosen within ([`Decomposition::ghosts_still_cover`]).
+    since: (Vec<Vec3>, f64),
     /// Particles in the whole scene, and one more than the largest id.
     whole_len: usize,
     id_bound: usize,
@@ -602,6 +610,7 @@ impl Decomposition {
             ghost_out: Vec::new(),
             ghost_in: Vec::new(),
             all_neighbours: false,
+            since: (Vec::new(), 0.0),
             whole_len: n,
             id_bound: sim.particles.index_of.len(),
             cut_step: 0,
@@ -649,6 +658,29 @@ impl Decomposition {
     /// The slots this rank owns.
     fn owned(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.ghost.len()).filter(|&i| !self.ghost[i])
+    }
+
+    /// Whether the ghosts chosen at the last redistribution still hold every particle within
+    /// reach of this rank's (collective): they were chosen within a margin M of each brick,
+    /// and since then no particle moved more than d (the largest displacement over the ranks),
+    /// so a pair within 2 r_max + skin now was within 2 r_max + skin + 2d then: covered while
+    /// that is at most M. Every particle then stays with its rank, a little outside its brick.
+    fn ghosts_still_cover(&self, sim: &Simulation) -> bool {
+        let p = &sim.particles;
+        let (pos0, margin) = &self.since;
+        if self.whole || self.block_keys.is_none() || pos0.len() != p.len() {
+            // not cut yet, or new keys to take places by (a memory reorder)
+            return false;
+        }
+        let mi = MinImage::from_boundaries(&sim.boundaries);
+        let moved = self.owned().fold(0.0f64, |m, i| {
+            let mut d = p.pos[i] - pos0[i];
+            mi.apply(&mut d);
+            m.max(d.norm())
+        });
+        let reach = (2.0 * sim.radius_range().1 + sim.contacts.neighbors.skin) * (1.0 + 1e-9);
+        // NaN: not covered
+        reach + 2.0 * self.max(moved) <= *margin
     }
 
     /// Take `ghost` as the ghost flags of the slots, and find the runs of the particle pass.
@@ -908,9 +940,24 @@ impl Domain for Decomposition {
 
     fn redistribute(&mut self, sim: &mut Simulation) {
         let t0 = std::time::Instant::now();
-        self.redistribute_inner(sim);
+        // the skin of the lists to come
+        sim.adapt_skin();
+        let how = if self.ghosts_still_cover(sim) {
+            // nothing moves between the ranks: the lists are rebuilt from what is here
+            let mi = MinImage::from_boundaries(&sim.boundaries);
+            sim.rebuild_lists(&mi, &self.ghost);
+            "rebuilt the lists"
+        } else {
+            self.redistribute_inner(sim);
+            "redistributed"
+        };
         if self.trace {
-            eprintln!("dem mpi: redistribute took {:.3} ms", t0.elapsed().as_secs_f64() * 1e3);
+            eprintln!(
+                "dem mpi: step {} rank {}: {how} in {:.3} ms",
+                sim.steps,
+                self.rank,
+                t0.elapsed().as_secs_f64() * 1e3
+            );
         }
     }
 
@@ -962,10 +1009,9 @@ impl Decomposition {
         let (lo, hi) = self.box_over_ranks([r_lo, 0.0, 0.0], [r_hi, 0.0, 0.0]);
         sim.radius_whole = Some(if count == 0 && lo[0].is_infinite() { (0.0, 0.0) } else { (lo[0], hi[0]) });
         self.whole_len = self.sum_counts(&[count])[0] as usize;
-        // the skin of the lists to come, and the ghost layer it needs
-        sim.adapt_skin();
+        // the ghost layer the lists need, and a slack for the next rebuilds
         let skin = sim.contacts.neighbors.skin;
-        let margin = (2.0 * sim.radius_range().1 + skin) * (1.0 + 1e-9);
+        let margin = (2.0 * sim.radius_range().1 + skin) * (1.0 + 1e-9) + GHOST_SLACK * skin;
         // the work of a particle: its pass, and its share of the candidate pairs' pass (a
         // touching pair costs more: its force, with friction its springs and torques)
         let mut weight = vec![PARTICLE_WORK; n];
@@ -1191,6 +1237,7 @@ impl Decomposition {
             .collect();
         carried.sort_unstable_by_key(|e| e.0);
         carried.dedup_by_key(|e| e.0);
+        self.since = (q.pos.clone(), margin);
         sim.particles = q;
         let mi = MinImage::from_boundaries(&sim.boundaries);
         sim.rebuild_lists_carrying(&mi, carried, &self.ghost);

@@ -107,9 +107,14 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
     let log = ok(mpirun_with(3, &args, &[("DEM_MPI_TRACE", "1")]));
     let arrived: usize =
         log.lines().filter_map(|l| l.split("arrived ").nth(1)?.split(' ').next()?.parse::<usize>().ok()).sum();
-    let redistributions = log.lines().filter(|l| l.starts_with("dem mpi: step")).count();
+    let count = |what: &str| log.lines().filter(|l| l.contains(what)).count();
+    let redistributions = count(": redistributed in");
     assert!(redistributions > 30, "the ranks redistributed {redistributions} times:\n{log}");
     assert!(arrived > 1000, "particles arrived from other ranks {arrived} times");
+    // and between redistributions the ghosts (chosen with slack) still held every particle in
+    // reach: the lists were rebuilt from what each rank had
+    let rebuilds = count(": rebuilt the lists in");
+    assert!(rebuilds > 30, "the ranks rebuilt their lists alone {rebuilds} times");
 }
 
 /// The crossing scene with 9000 moving particles: memory reorders (every 1000 steps from 8192

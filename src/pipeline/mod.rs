@@ -496,11 +496,12 @@ impl Simulation {
 
     fn rebuild_neighbors(&mut self, mi: &MinImage) {
         self.adapt_skin();
-        self.rebuild_lists(mi);
+        self.rebuild_lists(mi, &[]);
     }
 
-    /// [`Simulation::rebuild_neighbors`] with the skin as it is.
-    pub(crate) fn rebuild_lists(&mut self, mi: &MinImage) {
+    /// [`Simulation::rebuild_neighbors`] with the skin as it is; no pair of two particles
+    /// flagged in `apart`.
+    pub(crate) fn rebuild_lists(&mut self, mi: &MinImage, apart: &[bool]) {
         let c = &self.contacts;
         let n = self.particles.len();
         // carry the springs of open contacts to the new list: from the old list by storage
@@ -518,7 +519,7 @@ impl Simulation {
                 }
             }
         }
-        self.rebuild_lists_carrying(mi, carried, &[]);
+        self.rebuild_lists_carrying(mi, carried, apart);
     }
 
     /// Rebuild the lists, the springs of the new list's pairs taken from `carried` (pairs of
