@@ -9,15 +9,19 @@
 //! work (its time less its time in messages and collectives) exceeds the mean by 3 % (an
 //! hourglass draining, a slower core), the estimates then scaled by each rank's measured
 //! seconds per unit; the cut is not reproducible from run to run, the results are. A rank owns the particles
-//! in its brick and keeps copies (ghosts) of the other ranks' particles within 2 r_max + skin of
-//! it, periodic images included; every particle has the allowance skin/2
-//! ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's displacement
-//! check covers every rank's list. Ghosts take their owners' positions and velocities after
-//! every drift (point to point, from the neighbouring bricks, into buffers kept from step to
-//! step); a rank's particle pass skips them and its neighbour list has no pair of two of them.
-//! Particles change owner, with the springs of their contacts and their wall contacts, whenever
-//! the lists are rebuilt (every rank rebuilds when one must). `DEM_MPI_TRACE=1` makes each rank
-//! say what moved at each rebuild.
+//! in its brick and keeps copies (ghosts) of the other ranks' particles within
+//! 2 r_max + (1 + [`GHOST_SLACK`]) skin of it, periodic images included; every particle has the
+//! allowance skin/2 ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's
+//! displacement check covers every rank's list. Ghosts take their owners' positions and
+//! velocities after every drift (point to point, from the neighbouring bricks, into buffers kept
+//! from step to step; where every rank is every other's neighbour, the same messages carry the
+//! ranks' rebuild flags); a rank's particle pass skips them (but for short gaps between its own
+//! particles) and its neighbour list has no pair of two of them. When the lists must be rebuilt
+//! (every rank rebuilds when one must), each rank rebuilds its own from what it holds while the
+//! slack still covers every particle's reach ([`Decomposition::ghosts_still_cover`]); otherwise
+//! the particles are redistributed: they change owner, with the springs of their contacts and
+//! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
+//! which it did at each rebuild, and what moved.
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
