@@ -551,11 +551,15 @@ pub struct Decomposition {
     send: Vec<Vec<u32>>,
     /// Per rank: the ghost slots it owns, in key order.
     recv: Vec<Vec<u32>>,
+    /// `send` and `recv` cut to the ghosts some pair reads, updated every step
+    /// ([`Decomposition::choose_active_ghosts`]).
+    send_active: Vec<Vec<u32>>,
+    recv_active: Vec<Vec<u32>>,
     /// Per rank: the words of the last ghost update sent to it, and received from it (x, v,
     /// and ω where integrated, per particle); kept from step to step.
     ghost_out: Vec<Vec<f64>>,
     ghost_in: Vec<Vec<f64>>,
-    /// Every rank sends ghosts to every other and receives ghosts from it.
+    /// Every rank updates ghosts of every other each step, and every other updates its.
     all_neighbours: bool,
     /// The positions of the local slots when the ghosts were chosen, and the margin they were
     /// chosen within ([`Decomposition::ghosts_still_cover`]).
@@ -611,6 +615,8 @@ impl Decomposition {
             block_keys: None,
             send: Vec::new(),
             recv: Vec::new(),
+            send_active: Vec::new(),
+            recv_active: Vec::new(),
             ghost_out: Vec::new(),
             ghost_in: Vec::new(),
             all_neighbours: false,
@@ -837,70 +843,7 @@ impl Domain for Decomposition {
         if self.whole {
             return None;
         }
-        // a message to every other rank: the first word of each carries `stale`
-        let flag = stale.filter(|_| self.all_neighbours);
-        // ω travels where it is integrated (the model is the same on every rank)
-        let spin = rotation;
-        let words = if spin { 9 } else { 6 };
-        if spin {
-            p.store_spin();
-        }
-        // the buffers live from step to step: a step allocates nothing
-        let (out, got) = (&mut self.ghost_out, &mut self.ghost_in);
-        out.resize_with(self.size, Vec::new);
-        got.resize_with(self.size, Vec::new);
-        let head = flag.is_some() as usize;
-        for (b, slots) in out.iter_mut().zip(&self.send) {
-            b.clear();
-            if let Some(f) = flag
-                && !slots.is_empty()
-            {
-                b.push(f as u8 as f64);
-            }
-            for &i in slots {
-                let i = i as usize;
-                b.extend_from_slice(p.pos[i].as_slice());
-                b.extend_from_slice(p.vel[i].as_slice());
-                if spin {
-                    b.extend_from_slice(p.ang_vel[i].as_slice());
-                }
-            }
-        }
-        for (b, slots) in got.iter_mut().zip(&self.recv) {
-            b.resize(if slots.is_empty() { 0 } else { head + slots.len() * words }, 0.0);
-        }
-        waiting(&self.waited_ns, || exchange_with_neighbours(out, got));
-        let mut newly = false;
-        let mut any = flag;
-        for (slots, b) in self.recv.iter().zip(got.iter()) {
-            if let (Some(a), Some(&w)) = (any.as_mut(), b.first()) {
-                *a |= w != 0.0;
-            }
-            let b = b.get(head..).unwrap_or_default();
-            for (&i, w) in slots.iter().zip(b.chunks_exact(words)) {
-                let i = i as usize;
-                let x = vec3(&w[0..3]);
-                // its owner's periodic boundary moved it by a period: as if wrapped here (its
-                // pairs take the minimum image, its displacement is measured through it)
-                if mi.any()
-                    && mi.near_half_period(&(x - p.pos[i]), 0.0)
-                    && let Some(f) = nb.wrapped.get_mut(i)
-                    && !*f
-                {
-                    *f = true;
-                    newly = true;
-                }
-                p.pos[i] = x;
-                p.vel[i] = vec3(&w[3..6]);
-                if spin {
-                    p.ang_vel[i] = vec3(&w[6..9]);
-                }
-            }
-        }
-        if newly {
-            nb.refresh_wrapped_list();
-        }
-        any
+        self.update_ghost_states(p, nb, mi, rotation, stale, false)
     }
 
     fn reorder(&mut self, sim: &mut Simulation) {
@@ -947,14 +890,18 @@ impl Domain for Decomposition {
         // the skin of the lists to come
         sim.adapt_skin();
         let how = if self.ghosts_still_cover(sim) {
-            // nothing moves between the ranks: the lists are rebuilt from what is here
+            // nothing moves between the ranks: the lists are rebuilt from what is here, every
+            // ghost first brought up to date
             let mi = MinImage::from_boundaries(&sim.boundaries);
+            let rotation = sim.contacts.model.rotation;
+            self.update_ghost_states(&mut sim.particles, &mut sim.contacts.neighbors, &mi, rotation, None, true);
             sim.rebuild_lists(&mi, &self.ghost);
             "rebuilt the lists"
         } else {
             self.redistribute_inner(sim);
             "redistributed"
         };
+        self.choose_active_ghosts(sim);
         if self.trace {
             eprintln!(
                 "dem mpi: step {} rank {}: {how} in {:.3} ms",
@@ -989,6 +936,120 @@ impl Domain for Decomposition {
 }
 
 impl Decomposition {
+    /// [`Domain::update_ghosts`] for the ghosts some pair of this rank's list reads (or for
+    /// all of them, with `all`).
+    fn update_ghost_states(
+        &mut self,
+        p: &mut Particles,
+        nb: &mut NeighborList,
+        mi: &MinImage,
+        rotation: bool,
+        stale: Option<bool>,
+        all: bool,
+    ) -> Option<bool> {
+        let (send, recv) = if all { (&self.send, &self.recv) } else { (&self.send_active, &self.recv_active) };
+        // a message to every other rank: the first word of each carries `stale`
+        let flag = stale.filter(|_| self.all_neighbours);
+        // ω travels where it is integrated (the model is the same on every rank)
+        let spin = rotation;
+        let words = if spin { 9 } else { 6 };
+        if spin {
+            p.store_spin();
+        }
+        // the buffers live from step to step: a step allocates nothing
+        let (out, got) = (&mut self.ghost_out, &mut self.ghost_in);
+        out.resize_with(self.size, Vec::new);
+        got.resize_with(self.size, Vec::new);
+        let head = flag.is_some() as usize;
+        for (b, slots) in out.iter_mut().zip(send) {
+            b.clear();
+            if let Some(f) = flag
+                && !slots.is_empty()
+            {
+                b.push(f as u8 as f64);
+            }
+            for &i in slots {
+                let i = i as usize;
+                b.extend_from_slice(p.pos[i].as_slice());
+                b.extend_from_slice(p.vel[i].as_slice());
+                if spin {
+                    b.extend_from_slice(p.ang_vel[i].as_slice());
+                }
+            }
+        }
+        for (b, slots) in got.iter_mut().zip(recv) {
+            b.resize(if slots.is_empty() { 0 } else { head + slots.len() * words }, 0.0);
+        }
+        waiting(&self.waited_ns, || exchange_with_neighbours(out, got));
+        let mut newly = false;
+        let mut any = flag;
+        for (slots, b) in recv.iter().zip(got.iter()) {
+            if let (Some(a), Some(&w)) = (any.as_mut(), b.first()) {
+                *a |= w != 0.0;
+            }
+            let b = b.get(head..).unwrap_or_default();
+            for (&i, w) in slots.iter().zip(b.chunks_exact(words)) {
+                let i = i as usize;
+                let x = vec3(&w[0..3]);
+                // its owner's periodic boundary moved it by a period: as if wrapped here (its
+                // pairs take the minimum image, its displacement is measured through it)
+                if mi.any()
+                    && mi.near_half_period(&(x - p.pos[i]), 0.0)
+                    && let Some(f) = nb.wrapped.get_mut(i)
+                    && !*f
+                {
+                    *f = true;
+                    newly = true;
+                }
+                p.pos[i] = x;
+                p.vel[i] = vec3(&w[3..6]);
+                if spin {
+                    p.ang_vel[i] = vec3(&w[6..9]);
+                }
+            }
+        }
+        if newly {
+            nb.refresh_wrapped_list();
+        }
+        any
+    }
+
+    /// The ghosts to update each step: those in some pair of this rank's new list (the others
+    /// are out of every owned particle's reach until the next rebuild, which brings them up to
+    /// date first). Each rank tells the owners which of their ghosts it reads (collective).
+    fn choose_active_ghosts(&mut self, sim: &Simulation) {
+        let mut read = vec![false; sim.particles.len()];
+        for pr in &sim.contacts.neighbors.pairs {
+            for &i in pr {
+                read[i as usize] = true;
+            }
+        }
+        // per owner, the places in its list (both sides' lists are in key order) that are read
+        let wanted: Vec<Vec<f64>> = self
+            .recv
+            .iter()
+            .map(|slots| {
+                let places = slots.iter().enumerate().filter(|&(_, &i)| read[i as usize]);
+                places.map(|(k, _)| word(k as u64)).collect()
+            })
+            .collect();
+        self.recv_active =
+            self.recv.iter().map(|slots| slots.iter().copied().filter(|&i| read[i as usize]).collect()).collect();
+        let asked = self.waiting(|| exchange(&wanted));
+        self.send_active = self
+            .send
+            .iter()
+            .zip(&asked)
+            .map(|(slots, places)| places.iter().map(|&k| slots[unword(k) as usize]).collect())
+            .collect();
+        // whether each rank updates ghosts of every other (then a ghost update can carry the
+        // ranks' flags: no collective needed)
+        let me = self.rank;
+        let others = |lists: &[Vec<u32>]| lists.iter().enumerate().all(|(r, l)| r == me || !l.is_empty());
+        let mine = others(&self.send_active) && others(&self.recv_active);
+        self.all_neighbours = !self.any(!mine);
+    }
+
     /// [`Domain::redistribute`].
     fn redistribute_inner(&mut self, sim: &mut Simulation) {
         let me = self.rank;
@@ -1195,12 +1256,7 @@ impl Decomposition {
         for slots in &mut self.send {
             slots.sort_unstable();
         }
-        // whether each rank updates ghosts of every other (then a ghost update can carry the
-        // ranks' flags: no collective needed)
-        let others = |lists: &[Vec<u32>]| lists.iter().enumerate().all(|(r, l)| r == me || !l.is_empty());
-        let mine = others(&self.send) && others(&self.recv);
         self.whole = false;
-        self.all_neighbours = !self.any(!mine);
         if self.block_keys.is_none() {
             self.block_keys = Some(self.find_block_keys());
         }
