@@ -8,7 +8,7 @@
 //! sum over a particle's contacts runs in the serial order ([`crate::neighbor`]): a rank's
 //! forces on its own particles are the serial run's, bit for bit. Ghosts are stored with inverse
 //! mass 0 (they drift with their velocity, and no force moves them); after every drift their
-//! owners' states replace them ([`Domain::update_ghosts`]).
+//! owners' states replace those that some pair reads ([`Domain::update_ghosts`]).
 
 use crate::particles::Particles;
 use crate::simulation::Simulation;
@@ -37,8 +37,9 @@ pub trait Domain: Send + Sync {
     fn max(&self, x: f64) -> f64;
     /// Σ `x` over the ranks, in rank order (collective).
     fn sum(&self, x: f64) -> f64;
-    /// After the drift: the ghosts take their owners' positions and velocities, and angular
-    /// velocities with `rotation` (collective); a ghost its owner's periodic boundary moved is
+    /// After the drift: the ghosts that some pair of this rank's list reads take their owners'
+    /// positions and velocities, and angular velocities with `rotation` (collective; the others
+    /// are brought up to date before the lists are rebuilt); a ghost its owner's periodic boundary moved is
     /// marked wrapped in `nb`, as the owner marks it. With `stale` (whether this rank's lists
     /// must be rebuilt), whether any rank's must, where the update's messages can say it (each
     /// rank sends to every other; else `None`, and [`Domain::any`] must ask).

@@ -12,10 +12,10 @@
 //! in its brick and keeps copies (ghosts) of the other ranks' particles within
 //! 2 r_max + (1 + [`GHOST_SLACK`]) skin of it, periodic images included; every particle has the
 //! allowance skin/2 ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's
-//! displacement check covers every rank's list. Ghosts take their owners' positions and
-//! velocities after every drift (point to point, from the neighbouring bricks, into buffers kept
-//! from step to step; where every rank is every other's neighbour, the same messages carry the
-//! ranks' rebuild flags); a rank's particle pass skips them (but for short gaps between its own
+//! displacement check covers every rank's list. The ghosts that some pair of a rank's list reads
+//! take their owners' positions and velocities after every drift (point to point, from the
+//! neighbouring bricks, into buffers kept from step to step; where every rank is every other's
+//! neighbour, the same messages carry the ranks' rebuild flags), the others before each rebuild; a rank's particle pass skips them (but for short gaps between its own
 //! particles) and its neighbour list has no pair of two of them. When the lists must be rebuilt
 //! (every rank rebuilds when one must), each rank rebuilds its own from what it holds while the
 //! slack still covers every particle's reach ([`Decomposition::ghosts_still_cover`]); otherwise
