@@ -39,10 +39,10 @@ pub trait Domain: Send + Sync {
     fn sum(&self, x: f64) -> f64;
     /// After the drift: the ghosts that some pair of this rank's list reads take their owners'
     /// positions and velocities, and angular velocities with `rotation` (collective; the others
-    /// are brought up to date before the lists are rebuilt); a ghost its owner's periodic boundary moved is
-    /// marked wrapped in `nb`, as the owner marks it. With `stale` (whether this rank's lists
-    /// must be rebuilt), whether any rank's must, where the update's messages can say it (each
-    /// rank sends to every other; else `None`, and [`Domain::any`] must ask).
+    /// are brought up to date before the lists are rebuilt); a ghost its owner's periodic
+    /// boundary moved is marked wrapped in `nb`, as the owner marks it. With `stale` (whether
+    /// this rank's lists must be rebuilt), whether any rank's must, where the update's messages
+    /// can say it (each rank sends to every other; else `None`, and [`Domain::any`] must ask).
     fn update_ghosts(
         &mut self,
         p: &mut Particles,

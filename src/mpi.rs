@@ -15,8 +15,9 @@
 //! displacement check covers every rank's list. The ghosts that some pair of a rank's list reads
 //! take their owners' positions and velocities after every drift (point to point, from the
 //! neighbouring bricks, into buffers kept from step to step; where every rank is every other's
-//! neighbour, the same messages carry the ranks' rebuild flags), the others before each rebuild; a rank's particle pass skips them (but for short gaps between its own
-//! particles) and its neighbour list has no pair of two of them. When the lists must be rebuilt
+//! neighbour, the same messages carry the ranks' rebuild flags), the others before each
+//! rebuild; a rank's particle pass skips them (but for short gaps between its own particles)
+//! and its neighbour list has no pair of two of them. When the lists must be rebuilt
 //! (every rank rebuilds when one must), each rank rebuilds its own from what it holds while the
 //! slack still covers every particle's reach ([`Decomposition::ghosts_still_cover`]); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
@@ -246,8 +247,9 @@ fn merge_particles(
     (p, key, ghost, from_old)
 }
 
-/// One array of the merged storage (`n` slots) into the empty `out`: the runs of `old` (or `idle` values
-/// where `old` is not stored) and `new(record)` for the records, in the order of `runs`.
+/// One array of the merged storage (`n` slots) into the empty `out`: the runs of `old` (or
+/// `idle` values where `old` is not stored) and `new(record)` for the records, in the order of
+/// `runs`.
 fn merged<T: Copy>(
     out: &mut Vec<T>,
     runs: &[(Result<u32, u32>, u32)],

@@ -83,7 +83,7 @@ impl Default for RunControl<'_> {
 
 /// Steps between the checks of a decomposed run for a stop signal that any rank saw (each an
 /// all-reduce, whose latency a check every step would add to every step).
-pub const STOP_POLL: u64 = 64;
+const STOP_POLL: u64 = 64;
 
 /// Detects a blow-up cheaply. Every step: a scan of the velocities for NaN/∞ and for a runaway
 /// speed, faster than 100 × the largest speed the scene can produce (the initial speeds, the
