@@ -532,6 +532,21 @@ const GHOST_SLACK: f64 = 1.5;
 /// costs more than drifting the ghosts between (harmless: their owners' states replace them).
 const PASS_GAP: usize = 8;
 
+/// The runs [begin, end) of the slots that are not ghosts (`ghost`), joined where fewer than
+/// [`PASS_GAP`] + 1 ghosts lie between two of them.
+fn pass_runs(ghost: &[bool]) -> Vec<[u32; 2]> {
+    let mut runs: Vec<[u32; 2]> = Vec::new();
+    let mut at = 0;
+    while let Some(b) = ghost[at..].iter().position(|&g| !g).map(|b| at + b) {
+        at = ghost[b..].iter().position(|&g| g).map_or(ghost.len(), |e| b + e);
+        match runs.last_mut() {
+            Some(last) if b - last[1] as usize <= PASS_GAP => last[1] = at as u32,
+            _ => runs.push([b as u32, at as u32]),
+        }
+    }
+    runs
+}
+
 /// One rank's side of the decomposition ([`Domain`]).
 pub struct Decomposition {
     rank: usize,
@@ -697,15 +712,7 @@ impl Decomposition {
 
     /// Take `ghost` as the ghost flags of the slots, and find the runs of the particle pass.
     fn set_ghosts(&mut self, ghost: Vec<bool>) {
-        self.pass_runs.clear();
-        let mut at = 0;
-        while let Some(b) = ghost[at..].iter().position(|&g| !g).map(|b| at + b) {
-            at = ghost[b..].iter().position(|&g| g).map_or(ghost.len(), |e| b + e);
-            match self.pass_runs.last_mut() {
-                Some(last) if b - last[1] as usize <= PASS_GAP => last[1] = at as u32,
-                _ => self.pass_runs.push([b as u32, at as u32]),
-            }
-        }
+        self.pass_runs = pass_runs(&ghost);
         self.ghost = ghost;
     }
 
@@ -1468,6 +1475,22 @@ mod tests {
             assert_eq!(q.index_of[id as usize], slot as u32);
         }
         assert_eq!(q.index_of[1], u32::MAX);
+    }
+
+    /// The particle pass covers every owned slot and no ghost outside a short gap.
+    #[test]
+    fn pass_runs_join_owned_runs_across_short_gaps_of_ghosts_only() {
+        let flags = |pattern: &str| pattern.chars().map(|c| c == 'g').collect::<Vec<bool>>();
+        assert_eq!(pass_runs(&flags("")), Vec::<[u32; 2]>::new());
+        assert_eq!(pass_runs(&flags("gggg")), Vec::<[u32; 2]>::new());
+        assert_eq!(pass_runs(&flags("oooo")), [[0, 4]]);
+        // a cell a cut crosses: owned and ghost slots interleaved, one run
+        assert_eq!(pass_runs(&flags("ggogoggo")), [[2, 8]]);
+        // a slab of ghosts longer than the gap stays out
+        let slab = format!("oo{}oo", "g".repeat(PASS_GAP + 1));
+        assert_eq!(pass_runs(&flags(&slab)), [[0, 2], [PASS_GAP as u32 + 3, PASS_GAP as u32 + 5]]);
+        let gap = format!("oo{}oog", "g".repeat(PASS_GAP));
+        assert_eq!(pass_runs(&flags(&gap)), [[0, PASS_GAP as u32 + 4]]);
     }
 
     /// Two bricks across a periodic x of [0, 10) cut at 5: a particle near either face of its
