@@ -155,8 +155,14 @@ impl Simulation {
         let laws = || (0..ns).flat_map(|a| (0..=a).map(move |b| (a, b))).map(|(a, b)| self.species.contact(a, b));
         let friction = laws().any(|c| c.has_friction());
         // a rank's own particles (its ghosts may hold an owner's earlier state)
-        let p = &self.particles;
-        let spinning = self.any_rank((0..p.ang_vel.len()).any(|i| p.ang_vel[i] != Vec3::zeros() && !self.is_ghost(i)));
+        let ghost = self.ghosts();
+        let own_spins = self
+            .particles
+            .ang_vel
+            .iter()
+            .enumerate()
+            .any(|(i, w)| *w != Vec3::zeros() && !ghost.get(i).copied().unwrap_or(false));
+        let spinning = self.any_rank(own_spins);
         let rotation = self.species.uses_rotation() && (friction || spinning);
         Model {
             friction,
