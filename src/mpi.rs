@@ -5,9 +5,9 @@
 //! least cut area for the scene's box, a cut across gravity weighing [`ALONG_GRAVITY`] times its
 //! area: mass falls and flows across such cuts); each axis is cut at quantiles of the work of
 //! the particles along it (a particle's passes, its candidate pairs, its contacts), so the bricks
-//! carry similar work. From 1000 steps after a cut on, they are cut again when a rank's measured
-//! work (its time less its time in messages and collectives) exceeds the mean by 3 % (an
-//! hourglass draining, a slower core), the estimates then scaled by each rank's measured
+//! carry similar work. From 1000 steps after a cut on, they are cut again at a rebuild where a
+//! rank's measured work (its time less its time in messages and collectives) exceeds the mean
+//! by 3 % (an hourglass draining, a slower core), the estimates then scaled by each rank's measured
 //! seconds per unit; the cut is not reproducible from run to run, the results are. A rank owns the particles
 //! in its brick and keeps copies (ghosts) of the other ranks' particles within
 //! 2 r_max + (1 + [`GHOST_SLACK`]) skin of it, periodic images included; every particle has the
@@ -18,8 +18,9 @@
 //! neighbour, the same messages carry the ranks' rebuild flags), the others before each
 //! rebuild; a rank's particle pass skips them (but for short gaps between its own particles)
 //! and its neighbour list has no pair of two of them. When the lists must be rebuilt
-//! (every rank rebuilds when one must), each rank rebuilds its own from what it holds while the
-//! slack still covers every particle's reach ([`Decomposition::ghosts_still_cover`]); otherwise
+//! (every rank rebuilds when one must), each rank rebuilds its own from what it holds while its
+//! ghosts still hold every particle within reach of its own ([`Decomposition::ghosts_still_cover`]:
+//! what moves along a cut or deep inside a brick does not count); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
 //! which it did at each rebuild, and what moved.
@@ -375,6 +376,22 @@ impl Bricks {
         self.rank_of([0, 1, 2].map(|a| self.index(a, x[a])))
     }
 
+    /// How far x lies outside the brick of `rank` (m): the largest distance along a cut axis
+    /// from x (its nearest periodic image) to the brick's interval; 0 inside.
+    fn outside(&self, rank: usize, x: &Vec3) -> f64 {
+        let [_, d1, d2] = self.dims;
+        let ix = [rank / (d1 * d2), rank / d2 % d1, rank % d2];
+        (0..3).filter(|&a| self.dims[a] > 1).fold(0.0, |e, a| {
+            let (lo, hi) = (self.cuts[a][ix[a]], self.cuts[a][ix[a] + 1]);
+            let images: [f64; 3] = match self.period[a] {
+                Some((l, h)) => [x[a], x[a] - (h - l), x[a] + (h - l)],
+                None => [x[a]; 3],
+            };
+            let gap = images.iter().fold(f64::INFINITY, |g, &y| g.min((lo - y).max(y - hi).max(0.0)));
+            e.max(gap)
+        })
+    }
+
     /// The rank owning position x; in `out` the other ranks whose brick, widened by `margin`,
     /// holds x or one of its periodic images, increasing.
     fn place(&self, x: &Vec3, margin: f64, out: &mut Vec<usize>) -> usize {
@@ -496,6 +513,12 @@ const REBALANCE: f64 = 1.1;
 const REBALANCE_TIMED: f64 = 1.03;
 /// ... at most once in this many steps.
 const REBALANCE_EVERY: u64 = 1000;
+
+/// Whether some rank's `work` exceeds the mean by the factor `limit`.
+fn uneven(work: &[f64], limit: f64) -> bool {
+    let mean = work.iter().sum::<f64>() / work.len() as f64;
+    work.iter().any(|&l| l > limit * mean)
+}
 
 /// Start MPI if this process was launched by `mpirun` with several ranks: the returned universe
 /// ends MPI when dropped. The time loop calls MPI from a thread of rayon's pool, one call at a
@@ -688,26 +711,62 @@ impl Decomposition {
     }
 
     /// Whether the ghosts chosen at the last redistribution still hold every particle within
-    /// reach of this rank's (collective): they were chosen within a margin M of each brick,
-    /// and since then no particle moved more than d (the largest displacement over the ranks),
-    /// so a pair within 2 r_max + skin now was within 2 r_max + skin + 2d then: covered while
-    /// that is at most M. Every particle then stays with its rank, a little outside its brick.
+    /// reach (2 r_max + skin) of this rank's (collective). They were chosen as the particles
+    /// with an image in a brick widened by a margin M along every axis, and a particle owned
+    /// here was inside this brick then. Two tests, the second only where the first fails:
+    ///
+    /// - a particle that is not a ghost here was then farther than M from every particle owned
+    ///   here along some cut axis (an axis the bricks do not cut excludes nothing), and is now
+    ///   farther than M − 2 d, d the largest displacement along a cut axis over the ranks'
+    ///   particles since: covered while reach + 2 d ≤ M;
+    /// - with e the farthest any rank's own particle now lies outside its brick, a pair within
+    ///   reach has one particle within reach + e of the other's rank's brick: covered while
+    ///   every such particle is a ghost there (its ranks at the widening reach + e now are
+    ///   among those at M then). Particles that settle or flow along a cut, or deep inside a
+    ///   brick, then cost no redistribution however far they move.
+    ///
+    /// Every particle then stays with its rank, a little outside its brick.
     fn ghosts_still_cover(&self, sim: &Simulation) -> bool {
         let p = &sim.particles;
-        let (pos0, margin) = &self.since;
-        if self.whole || self.block_keys.is_none() || pos0.len() != p.len() {
-            // not cut yet, or new keys to take places by (a memory reorder)
+        let (pos0, margin) = (&self.since.0, self.since.1);
+        let Some(bricks) = self.bricks.as_ref().filter(|_| !self.whole && self.block_keys.is_some()) else {
+            // not cut yet
+            return false;
+        };
+        if pos0.len() != p.len() {
+            // new keys to take places by (a memory reorder)
             return false;
         }
         let mi = MinImage::from_boundaries(&sim.boundaries);
+        let cut: Vec<usize> = (0..3).filter(|&a| bricks.dims[a] > 1).collect();
         let moved = self.owned().fold(0.0f64, |m, i| {
             let mut d = p.pos[i] - pos0[i];
             mi.apply(&mut d);
-            m.max(d.norm())
+            cut.iter().fold(m, |m, &a| m.max(d[a].abs()))
         });
         let reach = (2.0 * sim.radius_range().1 + sim.contacts.neighbors.skin) * (1.0 + 1e-9);
         // NaN: not covered
-        reach + 2.0 * self.max(moved) <= *margin
+        if reach + 2.0 * self.max(moved) <= margin {
+            return true;
+        }
+        let me = self.rank;
+        let out = self.max(self.owned().fold(0.0f64, |e, i| e.max(bricks.outside(me, &p.pos[i]))));
+        if !out.is_finite() {
+            return false;
+        }
+        let wide = reach + out * (1.0 + 1e-9);
+        let (mut now, mut then) = (Vec::new(), Vec::new());
+        let uncovered = self.owned().any(|i| {
+            let owner = bricks.place(&p.pos[i], wide, &mut now);
+            now.push(owner);
+            now.retain(|&r| r != me);
+            if now.is_empty() {
+                return false;
+            }
+            bricks.place(&pos0[i], margin, &mut then);
+            now.iter().any(|r| !then.contains(r))
+        });
+        !self.any(uncovered)
     }
 
     /// Take `ghost` as the ghost flags of the slots, and find the runs of the particle pass.
@@ -898,7 +957,9 @@ impl Domain for Decomposition {
         let t0 = std::time::Instant::now();
         // the skin of the lists to come
         sim.adapt_skin();
-        let how = if self.ghosts_still_cover(sim) {
+        // uneven times cut the bricks again, which redistributes
+        let recut = self.uneven_times(sim);
+        let how = if !recut && self.ghosts_still_cover(sim) {
             // nothing moves between the ranks: the lists are rebuilt from what is here, every
             // ghost first brought up to date
             let mi = MinImage::from_boundaries(&sim.boundaries);
@@ -907,7 +968,7 @@ impl Domain for Decomposition {
             sim.rebuild_lists(&mi, &self.ghost);
             "rebuilt the lists"
         } else {
-            self.redistribute_inner(sim);
+            self.redistribute_inner(sim, recut);
             "redistributed"
         };
         self.choose_active_ghosts(sim);
@@ -1059,8 +1120,25 @@ impl Decomposition {
         self.all_neighbours = !self.any(!mine);
     }
 
-    /// [`Domain::redistribute`].
-    fn redistribute_inner(&mut self, sim: &mut Simulation) {
+    /// Whether the bricks were cut long enough ago ([`REBALANCE_EVERY`] steps) for the ranks'
+    /// measured times to say how to cut them again (the same on every rank).
+    fn timed(&self, sim: &Simulation) -> bool {
+        !self.whole && self.bricks.is_some() && sim.steps >= self.cut_step + REBALANCE_EVERY
+    }
+
+    /// This rank's seconds of work since the last cut: its time less its waiting for others.
+    fn busy(&self) -> f64 {
+        self.clock.elapsed().as_secs_f64() - self.waited_ns.load(Relaxed) as f64 * 1e-9
+    }
+
+    /// Whether the ranks' measured times ask for a new cut (collective where [`Self::timed`]):
+    /// some rank's exceeds the mean by [`REBALANCE_TIMED`].
+    fn uneven_times(&self, sim: &Simulation) -> bool {
+        self.timed(sim) && uneven(&self.gather_all(&[self.busy()]), REBALANCE_TIMED)
+    }
+
+    /// [`Domain::redistribute`], the bricks cut again by the measured times with `recut`.
+    fn redistribute_inner(&mut self, sim: &mut Simulation, recut: bool) {
         let me = self.rank;
 
         let n = sim.particles.len();
@@ -1098,29 +1176,19 @@ impl Decomposition {
                 }
             }
         }
-        // each rank's work: its particles' weights and, once it has stepped its brick for a
-        // while, the seconds it computed (not waiting for others) since the last cut
+        // each rank's work: its particles' weights (the first cut had no pairs to weigh by) or,
+        // once it has stepped its brick for a while, the seconds it computed since the cut
         let load: f64 = self.owned().map(|i| weight[i]).sum();
-        let busy = self.clock.elapsed().as_secs_f64() - self.waited_ns.load(Relaxed) as f64 * 1e-9;
-        let timed = !self.whole && sim.steps >= self.cut_step + REBALANCE_EVERY;
+        let timed = self.timed(sim);
         let rebalance = match &self.bricks {
             None => true,
-            Some(_) => {
-                let loads = self.gather_all(&[load, busy]);
-                let uneven = |k: usize, limit: f64| {
-                    let work: Vec<f64> = loads.iter().skip(k).step_by(2).copied().collect();
-                    let mean = work.iter().sum::<f64>() / self.size as f64;
-                    work.iter().any(|&l| l > limit * mean)
-                };
-                // the first cut had no pairs to weigh by; later ones go by the clock
-                (!self.weighed && uneven(0, REBALANCE)) || (timed && uneven(1, REBALANCE_TIMED))
-            }
+            Some(_) => recut || (!self.weighed && uneven(&self.gather_all(&[load]), REBALANCE)),
         };
         if rebalance {
             if timed && load > 0.0 {
                 // a particle's share of its rank's measured time: the weights say which of a
                 // rank's particles cost more, the clock what a rank's weight costs
-                let scale = busy / load;
+                let scale = self.busy() / load;
                 weight.iter_mut().for_each(|w| *w *= scale);
             }
             self.bricks = Some(self.cut(sim, &weight));
@@ -1518,6 +1586,35 @@ mod tests {
             // the full search agrees with the shortcut for the particles inside
             b.ghost_ranks(&p, 1.0, owner, &mut out);
             assert_eq!(out, ghost_of.into_iter().collect::<Vec<_>>(), "x = {x}");
+        }
+    }
+
+    /// How far a particle lies outside a brick: along the cut axes only (a particle far up an
+    /// axis that is not cut is inside), through the nearest periodic image.
+    #[test]
+    fn outside_a_brick_counts_the_cut_axes_and_the_nearest_image() {
+        let b = Bricks {
+            dims: [2, 1, 2],
+            cuts: [
+                vec![0.0, 5.0, 10.0],
+                vec![f64::NEG_INFINITY, f64::INFINITY],
+                vec![f64::NEG_INFINITY, 3.0, f64::INFINITY],
+            ],
+            period: [Some((0.0, 10.0)), None, None],
+        };
+        // ranks: (x brick, z brick) → 2 x + z
+        for (rank, x, want) in [
+            (0, Vec3::new(2.0, 1e6, -7.0), 0.0),
+            (0, Vec3::new(5.5, 0.0, 2.0), 0.5),
+            // x = 9 is 1 below the brick [0, 5) through the image at −1
+            (0, Vec3::new(9.0, 0.0, 2.0), 1.0),
+            (0, Vec3::new(1.0, 0.0, 4.5), 1.5),
+            (1, Vec3::new(1.0, 0.0, 2.0), 1.0),
+            (3, Vec3::new(9.75, -1e6, 3.0), 0.0),
+            (3, Vec3::new(0.5, 0.0, 1.0), 2.0),
+        ] {
+            assert_eq!(b.outside(rank, &x), want, "rank {rank} x {x:?}");
+            assert_eq!(b.outside(b.owner(&x), &x), 0.0);
         }
     }
 }

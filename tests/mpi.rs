@@ -112,9 +112,11 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
     assert!(redistributions > 30, "the ranks redistributed {redistributions} times:\n{log}");
     assert!(arrived > 1000, "particles arrived from other ranks {arrived} times");
     // and between redistributions the ghosts (chosen with slack) still held every particle in
-    // reach: the lists were rebuilt from what each rank had
+    // reach: the lists were rebuilt from what each rank had, most times (particles deep inside
+    // a brick or moving along a cut do not call for a redistribution)
     let rebuilds = count(": rebuilt the lists in");
     assert!(rebuilds > 30, "the ranks rebuilt their lists alone {rebuilds} times");
+    assert!(rebuilds > 2 * redistributions, "{rebuilds} rebuilds alone, {redistributions} redistributions");
 }
 
 /// The crossing scene with 9000 moving particles: memory reorders (every 1000 steps from 8192
