@@ -27,7 +27,8 @@
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
-//! [`crate::neighbor::cell_order`], computed from the whole scene's box). A rank stores its
+//! [`crate::neighbor::cell_order`], computed from the whole scene's box; at a memory reorder
+//! each rank sorts what it holds by the new keys, owned and ghosts, where it is). A rank stores its
 //! particles in key order and cuts its force blocks where the whole scene's blocks are cut
 //! (their first keys found by a bisection over the ranks' counts), so each sum over a
 //! particle's contacts is the serial sum, term by term. Outputs are written by rank 0 from the
@@ -734,7 +735,7 @@ impl Decomposition {
             return false;
         };
         if pos0.len() != p.len() {
-            // new keys to take places by (a memory reorder)
+            // slots that are not those the ghosts were chosen for
             return false;
         }
         let mi = MinImage::from_boundaries(&sim.boundaries);
@@ -818,6 +819,16 @@ impl Decomposition {
     }
 
     /// The first keys of the whole scene's force blocks after the first.
+    /// The first slot of each of this rank's force blocks (and the end): where the whole
+    /// scene's blocks, which start at [`Self::find_block_keys`], cut its keys.
+    fn block_starts(&self) -> Vec<u32> {
+        let keys = &self.key;
+        let mut starts = vec![0u32];
+        starts.extend(self.block_keys.iter().flatten().map(|&k| keys.partition_point(|&x| x < k) as u32));
+        starts.push(keys.len() as u32);
+        starts
+    }
+
     fn find_block_keys(&self) -> Vec<u64> {
         let n = self.whole_len;
         let block = force_block(n);
@@ -941,16 +952,48 @@ impl Domain for Decomposition {
             scan
         };
         let (_, r_max) = sim.radius_range();
-        let key = crate::neighbor::cell_key((lo, hi), self.whole_len, &sim.boundaries, 2.0 * r_max);
-        for i in 0..p.len() {
-            if !self.ghost[i] {
-                self.key[i] = key(&p.pos[i], p.id[i]);
+        // every particle held here takes its new key, a ghost from its owner's state (so every
+        // ghost is brought up to date first), and its place in the new key order here: the
+        // owners and the ghosts stay where they are
+        let mi = MinImage::from_boundaries(&sim.boundaries);
+        let rotation = sim.contacts.model.rotation;
+        self.update_ghost_states(&mut sim.particles, &mut sim.contacts.neighbors, &mi, rotation, None, true);
+        let p = &sim.particles;
+        {
+            let key = crate::neighbor::cell_key((lo, hi), self.whole_len, &sim.boundaries, 2.0 * r_max);
+            for (i, k) in self.key.iter_mut().enumerate() {
+                *k = key(&p.pos[i], p.id[i]);
+            }
+        }
+        let mut order: Vec<u32> = (0..p.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| self.key[i as usize]);
+        let parallel = sim.parallel.over_particles(p.len());
+        sim.permute_storage(&order, parallel);
+        let mut new_of_old = vec![0u32; order.len()];
+        for (j, &i) in order.iter().enumerate() {
+            new_of_old[i as usize] = j as u32;
+        }
+        // the keys (each particle's own: no two are the same) in the order they sorted
+        self.key.sort_unstable();
+        self.set_ghosts(order.iter().map(|&i| self.ghost[i as usize]).collect());
+        if self.since.0.len() == order.len() {
+            self.since.0 = order.iter().map(|&i| self.since.0[i as usize]).collect();
+        }
+        // who updates whose ghosts, in the new key order on both sides
+        for lists in [&mut self.send, &mut self.recv, &mut self.send_active, &mut self.recv_active] {
+            for slots in lists.iter_mut() {
+                slots.iter_mut().for_each(|i| *i = new_of_old[*i as usize]);
+                slots.sort_unstable();
             }
         }
         self.dense = false;
-        self.block_keys = None;
-        // the particles take their new places at the rebuild this asks for
+        self.block_keys = Some(self.find_block_keys());
+        sim.contacts.neighbors.fixed_blocks = Some(self.block_starts());
+        // the lists are rebuilt, from what is here where the ghosts still cover
         sim.contacts.neighbors.invalidate();
+        if self.trace {
+            eprintln!("dem mpi: step {} rank {}: reordered in place", sim.steps, self.rank);
+        }
     }
 
     fn redistribute(&mut self, sim: &mut Simulation) {
@@ -1238,9 +1281,16 @@ impl Decomposition {
         // changes owner
         let mut springs: Vec<(u32, u32, History)> = Vec::new();
         if c.model.friction {
-            for (k, pr) in c.neighbors.pairs.iter().enumerate() {
-                let (a, b) = (pr[0] as usize, pr[1] as usize);
-                if !c.pair_touch.get(k).copied().unwrap_or(false) || a >= n || b >= n {
+            let touching = (c.neighbors.pairs.iter().enumerate())
+                .filter(|&(k, _)| c.pair_touch.get(k).copied().unwrap_or(false))
+                .filter_map(|(k, pr)| Some((pr[0] as usize, pr[1] as usize, c.pair_hist.get(k)?)));
+            // and those kept by ids across a memory reorder of this step (the list follows it)
+            let by_ids = c.pending_pair_history.iter().filter_map(|(&(ia, ib), h)| {
+                let (a, b) = (*p.index_of.get(ia as usize)?, *p.index_of.get(ib as usize)?);
+                (a != u32::MAX && b != u32::MAX).then_some((a as usize, b as usize, *h))
+            });
+            for (a, b, h) in touching.chain(by_ids) {
+                if a >= n || b >= n {
                     continue;
                 }
                 let (oa, ob) = (owner_of[a], owner_of[b]);
@@ -1248,7 +1298,6 @@ impl Decomposition {
                     // between two ghosts: not this rank's to know
                     continue;
                 }
-                let Some(h) = c.pair_hist.get(k) else { continue };
                 let ids = (p.id[a], p.id[b]);
                 springs.push((ids.0, ids.1, h));
                 if !self.whole {
@@ -1302,8 +1351,8 @@ impl Decomposition {
             );
         }
         records.sort_unstable_by_key(|(r, _)| r.key());
-        // what stays is in storage order, which is key order except after a memory reorder
-        // gave new keys (a sort of sorted runs is one pass)
+        // what stays is in storage order, which is key order (a sort of a sorted run is one
+        // pass)
         keep.sort_by_key(|&(i, _)| self.key[i]);
         let (q, key, ghost, from_old) = merge_particles(p, &self.key, &keep, &records, self.id_bound);
         self.key = key;
@@ -1337,10 +1386,7 @@ impl Decomposition {
         if self.block_keys.is_none() {
             self.block_keys = Some(self.find_block_keys());
         }
-        let keys = &self.key;
-        let mut starts = vec![0u32];
-        starts.extend(self.block_keys.iter().flatten().map(|&k| keys.partition_point(|&x| x < k) as u32));
-        starts.push(q.len() as u32);
+        let starts = self.block_starts();
 
         // the contact state follows the particles: springs by ids, wall contacts re-indexed
         let c = &mut sim.contacts;

@@ -139,8 +139,12 @@ fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
         ["run", script, "-q", "--set", "steps=2500", "--out", out.to_str().unwrap()].map(str::to_string).to_vec()
     };
     ok(serial(&args(&s).iter().map(String::as_str).collect::<Vec<_>>()));
-    ok(mpirun(2, &args(&m).iter().map(String::as_str).collect::<Vec<_>>()));
+    let log = ok(mpirun_with(2, &args(&m).iter().map(String::as_str).collect::<Vec<_>>(), &[("DEM_MPI_TRACE", "1")]));
     same_files(&s, &m);
+    // at steps 1000 and 2000, each rank sorted what it held where it was: nothing moved
+    // between the ranks for it
+    let in_place = log.lines().filter(|l| l.contains(": reordered in place")).count();
+    assert_eq!(in_place, 4, "{log}");
 }
 
 /// Callbacks that read every particle and change some: the whole scene is gathered for them,

@@ -293,6 +293,13 @@ impl Simulation {
         if order.iter().enumerate().all(|(k, &o)| k == o as usize) {
             return;
         }
+        self.permute_storage(&order, parallel);
+    }
+
+    /// Move the particles to the slots `order` gives (slot k takes the particle of slot
+    /// `order[k]`), their contacts with them: the springs by particle ids until the neighbour
+    /// list, released here, is rebuilt; the wall contacts re-indexed.
+    pub(crate) fn permute_storage(&mut self, order: &[u32], parallel: bool) {
         // spring histories by particle ids, for the rebuild after the move
         let c = &mut self.contacts;
         let p = &self.particles;
@@ -315,9 +322,15 @@ impl Simulation {
         for wc in lists.into_iter().flat_map(|l| l.iter_mut()) {
             wc.particle = p.id[wc.particle as usize];
         }
-        self.particles.permute(&order, parallel);
+        self.particles.permute(order, parallel);
         if let Some(g) = &mut self.gear {
-            g.permute(&order);
+            g.permute(order);
+        }
+        // which particles a periodic boundary moved since the build (the walls check them all)
+        let nb = &mut c.neighbors;
+        if nb.wrapped.len() == order.len() {
+            nb.wrapped = order.iter().map(|&o| nb.wrapped[o as usize]).collect();
+            nb.refresh_wrapped_list();
         }
         let index_of = &self.particles.index_of;
         for list in [&mut c.wall_contacts, &mut c.prev_wall_contacts] {
