@@ -22,6 +22,10 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 dem="${DEM:-$root/target/release/dem}"
+# the binaries run from a work directory: a relative path is taken from where the script started
+abs() { case "$1" in /*|"") echo "$1" ;; */*) echo "$PWD/$1" ;; *) echo "$1" ;; esac; }
+dem=$(abs "$dem")
+DEM_MPI=$(abs "${DEM_MPI:-}")
 repeat="${REPEAT:-1}"
 steps="${STEPS:-}"
 scenes=()
