@@ -746,8 +746,12 @@ impl Decomposition {
             cut.iter().fold(m, |m, &a| m.max(d[a].abs()))
         });
         let reach = (2.0 * sim.radius_range().1 + sim.contacts.neighbors.skin) * (1.0 + 1e-9);
-        // NaN: not covered
-        if reach + 2.0 * self.max(moved) <= margin {
+        let moved = self.max(moved);
+        if moved.is_nan() {
+            // some position is not a number: not covered
+            return false;
+        }
+        if reach + 2.0 * moved <= margin {
             return true;
         }
         let me = self.rank;
