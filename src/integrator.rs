@@ -215,7 +215,7 @@ pub struct Gear {
 }
 
 impl Gear {
-    /// Follow a reordering of the particles (new slot k holds old slot order[k]).
+    /// Follow a reordering of the particles (new slot k holds old slot `order[k]`).
     pub(crate) fn permute(&mut self, order: &[u32]) {
         for v in [&mut self.translation, &mut self.rotation] {
             if v.len() == order.len() {
