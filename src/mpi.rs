@@ -1611,20 +1611,22 @@ mod tests {
         assert_eq!(pass_runs(&flags(&gap)), [[0, PASS_GAP as u32 + 4]]);
     }
 
+    /// Bricks across a periodic x of [0, 10) cut at 5, y not cut, z cut at `z_cuts`.
+    fn periodic_x_cut_at_5(z_cuts: &[f64]) -> Bricks {
+        let open = |inner: &[f64]| [&[f64::NEG_INFINITY][..], inner, &[f64::INFINITY]].concat();
+        Bricks {
+            dims: [2, 1, z_cuts.len() + 1],
+            cuts: [vec![0.0, 5.0, 10.0], open(&[]), open(z_cuts)],
+            period: [Some((0.0, 10.0)), None, None],
+        }
+    }
+
     /// Two bricks across a periodic x of [0, 10) cut at 5: a particle near either face of its
     /// brick (the cut, or the periodic end) is a ghost of the other rank; one in the middle is
     /// nobody's.
     #[test]
     fn ghosts_go_to_the_bricks_whose_faces_they_are_near_periodic_images_included() {
-        let b = Bricks {
-            dims: [2, 1, 1],
-            cuts: [
-                vec![0.0, 5.0, 10.0],
-                vec![f64::NEG_INFINITY, f64::INFINITY],
-                vec![f64::NEG_INFINITY, f64::INFINITY],
-            ],
-            period: [Some((0.0, 10.0)), None, None],
-        };
+        let b = periodic_x_cut_at_5(&[]);
         let mut out = Vec::new();
         for (x, owner, ghost_of) in
             [(2.5, 0, None), (4.5, 0, Some(1)), (0.5, 0, Some(1)), (9.5, 1, Some(0)), (5.2, 1, Some(0))]
@@ -1643,15 +1645,7 @@ mod tests {
     /// axis that is not cut is inside), through the nearest periodic image.
     #[test]
     fn outside_a_brick_counts_the_cut_axes_and_the_nearest_image() {
-        let b = Bricks {
-            dims: [2, 1, 2],
-            cuts: [
-                vec![0.0, 5.0, 10.0],
-                vec![f64::NEG_INFINITY, f64::INFINITY],
-                vec![f64::NEG_INFINITY, 3.0, f64::INFINITY],
-            ],
-            period: [Some((0.0, 10.0)), None, None],
-        };
+        let b = periodic_x_cut_at_5(&[3.0]);
         // ranks: (x brick, z brick) → 2 x + z
         for (rank, x, want) in [
             (0, Vec3::new(2.0, 1e6, -7.0), 0.0),
