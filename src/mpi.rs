@@ -365,6 +365,12 @@ impl Bricks {
         (ix[0] * self.dims[1] + ix[1]) * self.dims[2] + ix[2]
     }
 
+    /// The brick (i, j, k) of `rank` ([`Bricks::rank_of`] undone).
+    fn brick(&self, rank: usize) -> [usize; 3] {
+        let [_, d1, d2] = self.dims;
+        [rank / (d1 * d2), rank / d2 % d1, rank % d2]
+    }
+
     /// The brick index along axis `a` of coordinate x.
     fn index(&self, a: usize, x: f64) -> usize {
         let c = &self.cuts[a];
@@ -380,8 +386,7 @@ impl Bricks {
     /// How far x lies outside the brick of `rank` (m): the largest distance along a cut axis
     /// from x (its nearest periodic image) to the brick's interval; 0 inside.
     fn outside(&self, rank: usize, x: &Vec3) -> f64 {
-        let [_, d1, d2] = self.dims;
-        let ix = [rank / (d1 * d2), rank / d2 % d1, rank % d2];
+        let ix = self.brick(rank);
         (0..3).filter(|&a| self.dims[a] > 1).fold(0.0, |e, a| {
             let (lo, hi) = (self.cuts[a][ix[a]], self.cuts[a][ix[a] + 1]);
             let images: [f64; 3] = match self.period[a] {
@@ -390,6 +395,18 @@ impl Bricks {
             };
             let gap = images.iter().fold(f64::INFINITY, |g, &y| g.min((lo - y).max(y - hi).max(0.0)));
             e.max(gap)
+        })
+    }
+
+    /// The interval of the brick of `rank` along each axis, shrunk by `margin` at each face
+    /// (everything along an axis not cut).
+    fn shrunk(&self, rank: usize, margin: f64) -> [(f64, f64); 3] {
+        let ix = self.brick(rank);
+        std::array::from_fn(|a| {
+            if self.dims[a] == 1 {
+                return (f64::NEG_INFINITY, f64::INFINITY);
+            }
+            (self.cuts[a][ix[a]] + margin, self.cuts[a][ix[a] + 1] - margin)
         })
     }
 
@@ -413,25 +430,22 @@ impl Bricks {
     }
 
     /// The ranks (other than `owner`) whose brick, widened by `margin`, holds x or one of its
-    /// periodic images, increasing.
+    /// periodic images, increasing. Allocates nothing beyond `out` (it runs for every particle
+    /// near a face at every rebuild).
     fn ghost_ranks(&self, x: &Vec3, margin: f64, owner: usize, out: &mut Vec<usize>) {
         out.clear();
-        let mut along: [Vec<usize>; 3] = Default::default();
-        for a in 0..3 {
-            let c = &self.cuts[a];
-            let images: &[f64] = &match self.period[a] {
+        // per axis, the bricks near each image: a range each (the same three off a period)
+        let near: [[std::ops::Range<usize>; 3]; 3] = std::array::from_fn(|a| {
+            let images = match self.period[a] {
                 Some((lo, hi)) => [x[a], x[a] - (hi - lo), x[a] + (hi - lo)],
-                None => [x[a], x[a], x[a]],
+                None => [x[a]; 3],
             };
-            for b in 0..self.dims[a] {
-                if images.iter().any(|&y| y >= c[b] - margin && y < c[b + 1] + margin) {
-                    along[a].push(b);
-                }
-            }
-        }
-        for &i in &along[0] {
-            for &j in &along[1] {
-                for &k in &along[2] {
+            let n = if self.period[a].is_some() { 3 } else { 1 };
+            std::array::from_fn(|m| if m < n { self.widened(a, images[m], margin) } else { 0..0 })
+        });
+        for i in near[0].iter().flat_map(|r| r.clone()) {
+            for j in near[1].iter().flat_map(|r| r.clone()) {
+                for k in near[2].iter().flat_map(|r| r.clone()) {
                     let r = self.rank_of([i, j, k]);
                     if r != owner {
                         out.push(r);
@@ -441,6 +455,15 @@ impl Bricks {
         }
         out.sort_unstable();
         out.dedup();
+    }
+
+    /// The bricks b along axis `a` whose interval widened by `margin` holds y:
+    /// c_b − margin ≤ y < c_(b+1) + margin (none for a NaN).
+    fn widened(&self, a: usize, y: f64, margin: f64) -> std::ops::Range<usize> {
+        let (c, d) = (&self.cuts[a], self.dims[a]);
+        let first = c[1..=d].partition_point(|&hi| !(y < hi + margin));
+        let end = c[..d].partition_point(|&lo| y >= lo - margin);
+        first..end.max(first)
     }
 }
 
@@ -453,8 +476,8 @@ fn cut_sample(particles: impl Iterator<Item = (f64, f64)>, n: usize) -> Vec<f64>
 }
 
 /// The d + 1 faces of an axis cut into `d` bricks of equal weight: `outer` at the ends, inside
-/// the coordinates where the sorted samples' weight (every rank's [`cut_sample`], `all`)
-/// reaches t/d of the total.
+/// halfway between the two sorted samples (every rank's [`cut_sample`], `all`) where their
+/// weight passes t/d of the total.
 fn quantile_cuts(all: &[f64], d: usize, outer: (f64, f64)) -> Vec<f64> {
     let mut sample: Vec<[f64; 2]> = all.chunks_exact(2).map(|w| [w[0], w[1]]).collect();
     sample.sort_unstable_by(|x, y| x[0].total_cmp(&y[0]));
@@ -466,7 +489,13 @@ fn quantile_cuts(all: &[f64], d: usize, outer: (f64, f64)) -> Vec<f64> {
             sum += sample[at][1];
             at += 1;
         }
-        c.push(sample.get(at).map_or(0.0, |w| w[0]));
+        // halfway between the samples on either side: a lattice's layers stay whole, and
+        // neither brick takes the gap between two of them
+        let face = match (at.checked_sub(1).map(|k| sample[k][0]), sample.get(at).map(|w| w[0])) {
+            (Some(a), Some(b)) => 0.5 * (a + b),
+            (a, b) => b.or(a).unwrap_or(0.0),
+        };
+        c.push(face);
     }
     c.push(outer.1);
     c
@@ -514,6 +543,12 @@ const REBALANCE: f64 = 1.1;
 const REBALANCE_TIMED: f64 = 1.03;
 /// ... at most once in this many steps.
 const REBALANCE_EVERY: u64 = 1000;
+
+/// max(a, b), NaN from the first NaN on (`f64::max` drops a NaN: a position that is not a
+/// number would pass for one that did not move).
+fn sticky_max(a: f64, b: f64) -> f64 {
+    if b > a || b.is_nan() && !a.is_nan() { b } else { a }
+}
 
 /// Whether some rank's `work` exceeds the mean by the factor `limit`.
 fn uneven(work: &[f64], limit: f64) -> bool {
@@ -706,6 +741,19 @@ impl Decomposition {
         ([-out[0], -out[1], -out[2]], [out[3], out[4], out[5]])
     }
 
+    /// The largest of each entry over the ranks, NaN where some rank's is (one collective).
+    fn maxima<const K: usize>(&self, x: [f64; K]) -> [f64; K] {
+        if self.whole {
+            return x;
+        }
+        // each entry with a NaN count beside it: MPI's max skips no NaN the same way everywhere
+        let mine: Vec<f64> =
+            x.iter().flat_map(|&v| if v.is_nan() { [f64::NEG_INFINITY, 1.0] } else { [v, 0.0] }).collect();
+        let mut out = vec![0.0; 2 * K];
+        self.waiting(|| world().all_reduce_into(&mine[..], &mut out[..], mpi::collective::SystemOperation::max()));
+        std::array::from_fn(|k| if out[2 * k + 1] > 0.0 { f64::NAN } else { out[2 * k] })
+    }
+
     /// The slots this rank owns.
     fn owned(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.ghost.len()).filter(|&i| !self.ghost[i])
@@ -739,30 +787,38 @@ impl Decomposition {
             return false;
         }
         let mi = MinImage::from_boundaries(&sim.boundaries);
+        let me = self.rank;
         let cut: Vec<usize> = (0..3).filter(|&a| bricks.dims[a] > 1).collect();
-        let moved = self.owned().fold(0.0f64, |m, i| {
-            let mut d = p.pos[i] - pos0[i];
+        // one pass, one collective: d (along the cut axes) and e (most particles lie inside
+        // their brick: e needs no images for them)
+        let own = bricks.shrunk(me, 0.0);
+        let (moved, out) = self.owned().fold((0.0f64, 0.0f64), |(m, e), i| {
+            let x = &p.pos[i];
+            let mut d = x - pos0[i];
             mi.apply(&mut d);
-            cut.iter().fold(m, |m, &a| m.max(d[a].abs()))
+            let m = cut.iter().fold(m, |m, &a| sticky_max(m, d[a].abs()));
+            let inside = cut.iter().all(|&a| x[a] >= own[a].0 && x[a] < own[a].1);
+            (m, if inside { e } else { sticky_max(e, bricks.outside(me, x)) })
         });
-        let reach = (2.0 * sim.radius_range().1 + sim.contacts.neighbors.skin) * (1.0 + 1e-9);
-        let moved = self.max(moved);
-        if moved.is_nan() {
+        let [moved, out] = self.maxima([moved, out]);
+        if !(moved.is_finite() && out.is_finite()) {
             // some position is not a number: not covered
             return false;
         }
+        let reach = (2.0 * sim.radius_range().1 + sim.contacts.neighbors.skin) * (1.0 + 1e-9);
         if reach + 2.0 * moved <= margin {
             return true;
         }
-        let me = self.rank;
-        let out = self.max(self.owned().fold(0.0f64, |e, i| e.max(bricks.outside(me, &p.pos[i]))));
-        if !out.is_finite() {
-            return false;
-        }
         let wide = reach + out * (1.0 + 1e-9);
+        // a particle this deep inside this rank's brick is within `wide` of no other
+        let deep = bricks.shrunk(me, wide);
         let (mut now, mut then) = (Vec::new(), Vec::new());
         let uncovered = self.owned().any(|i| {
-            let owner = bricks.place(&p.pos[i], wide, &mut now);
+            let x = &p.pos[i];
+            if cut.iter().all(|&a| x[a] >= deep[a].0 && x[a] < deep[a].1) {
+                return false;
+            }
+            let owner = bricks.place(x, wide, &mut now);
             now.push(owner);
             now.retain(|&r| r != me);
             if now.is_empty() {
@@ -897,13 +953,7 @@ impl Domain for Decomposition {
     }
 
     fn max(&self, x: f64) -> f64 {
-        if self.whole {
-            return x;
-        }
-        let mine = [if x.is_nan() { f64::NEG_INFINITY } else { x }, if x.is_nan() { 1.0 } else { 0.0 }];
-        let mut out = [0.0; 2];
-        self.waiting(|| world().all_reduce_into(&mine[..], &mut out[..], mpi::collective::SystemOperation::max()));
-        if out[1] > 0.0 { f64::NAN } else { out[0] }
+        self.maxima([x])[0]
     }
 
     fn sum(&self, x: f64) -> f64 {
@@ -1557,6 +1607,16 @@ mod tests {
         assert!((c[1] - (1.0 + 1.0 / 6.0)).abs() < 1e-3, "cut at {}", c[1]);
     }
 
+    /// Particles in layers at y = 0.5, 1.5, …, 9.5 (a lattice, as a scene starts): two bricks
+    /// of five layers each, cut in the gap at 5, not on the sixth layer (a brick taking the gap
+    /// gains particles as the lattice loosens).
+    #[test]
+    fn a_cut_falls_between_two_layers() {
+        let layers: Vec<(f64, f64)> = (0..1000).map(|i| ((i % 10) as f64 + 0.5, 1.0)).collect();
+        let c = quantile_cuts(&cut_sample(layers.iter().copied(), layers.len()), 2, (0.0, 10.0));
+        assert_eq!(c, [0.0, 5.0, 10.0]);
+    }
+
     fn particles(n: usize, x0: f64) -> Particles {
         let mut p = Particles::default();
         for i in 0..n {
@@ -1639,6 +1699,52 @@ mod tests {
             b.ghost_ranks(&p, 1.0, owner, &mut out);
             assert_eq!(out, ghost_of.into_iter().collect::<Vec<_>>(), "x = {x}");
         }
+    }
+
+    /// A position inside a brick shrunk by a margin (the shortcut of
+    /// [`Decomposition::ghosts_still_cover`]) lies within that margin of no other brick, and
+    /// the shrunk brick is no smaller than it must be (here, where every face of a brick is
+    /// another's, outside it some other brick is near). The near ranks are those a brick by
+    /// brick search finds.
+    #[test]
+    fn deep_inside_a_shrunk_brick_no_other_brick_is_near() {
+        let b = periodic_x_cut_at_5(&[3.0]);
+        let mut out = Vec::new();
+        let (mut deep, mut near) = (0, 0);
+        // 3: wider than half a brick along x, so that the images' ranges overlap
+        for margin in [0.8, 3.0] {
+            for i in 0..40 {
+                for k in -10..50 {
+                    let x = Vec3::new(i as f64 * 0.25 + 0.1, 7.0, k as f64 * 0.25 + 0.1);
+                    let rank = b.owner(&x);
+                    let s = b.shrunk(rank, margin);
+                    assert_eq!(s[1], (f64::NEG_INFINITY, f64::INFINITY), "y is not cut");
+                    b.ghost_ranks(&x, margin, rank, &mut out);
+                    // every rank whose brick, widened, holds an image of x along each axis
+                    let naive: Vec<usize> = (0..4)
+                        .filter(|&r| r != rank)
+                        .filter(|&r| {
+                            let ix = b.brick(r);
+                            (0..3).all(|a| {
+                                let (lo, hi) = (b.cuts[a][ix[a]] - margin, b.cuts[a][ix[a] + 1] + margin);
+                                let l = b.period[a].map_or(0.0, |(l, h)| h - l);
+                                [x[a], x[a] - l, x[a] + l].iter().any(|&y| y >= lo && y < hi)
+                            })
+                        })
+                        .collect();
+                    assert_eq!(out, naive, "{x:?}");
+                    let inside = [0, 2].iter().all(|&a| x[a] >= s[a].0 && x[a] < s[a].1);
+                    // every face here is another brick's: outside the shrunk brick, one is near
+                    assert_eq!(inside, out.is_empty(), "{x:?} of rank {rank}, near {out:?}");
+                    if inside { deep += 1 } else { near += 1 }
+                }
+            }
+        }
+        assert!(deep > 100 && near > 100, "{deep} deep, {near} near");
+        // a NaN sticks in the maximum, wherever it comes
+        assert!(sticky_max(sticky_max(0.0, f64::NAN), 2.0).is_nan());
+        assert!(sticky_max(f64::NAN, 2.0).is_nan());
+        assert_eq!(sticky_max(sticky_max(0.0, 2.0), 1.0), 2.0);
     }
 
     /// How far a particle lies outside a brick: along the cut axes only (a particle far up an
