@@ -23,7 +23,9 @@
 //! what moves along a cut or deep inside a brick does not count); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
-//! which it did at each rebuild, and what moved.
+//! which it did at each rebuild, and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
+//! every chance (the first rebuild [`REBALANCE_EVERY`] steps after a cut), however even the
+//! ranks' times (for tests: a re-cut then falls on steps known in advance).
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
@@ -461,7 +463,8 @@ impl Bricks {
     /// c_b − margin ≤ y < c_(b+1) + margin (none for a NaN).
     fn widened(&self, a: usize, y: f64, margin: f64) -> std::ops::Range<usize> {
         let (c, d) = (&self.cuts[a], self.dims[a]);
-        let first = c[1..=d].partition_point(|&hi| !(y < hi + margin));
+        // the bricks before `first` end below y − margin (all of them for a NaN)
+        let first = c[1..=d].partition_point(|&hi| y.partial_cmp(&(hi + margin)) != Some(std::cmp::Ordering::Less));
         let end = c[..d].partition_point(|&lo| y >= lo - margin);
         first..end.max(first)
     }
@@ -652,6 +655,8 @@ pub struct Decomposition {
     waited_ns: AtomicU64,
     /// `DEM_MPI_TRACE` is set: each redistribution says what moved.
     trace: bool,
+    /// `DEM_MPI_RECUT` is set: every timed check re-cuts ([`Decomposition::uneven_times`]).
+    recut_always: bool,
 }
 
 impl Decomposition {
@@ -704,6 +709,7 @@ impl Decomposition {
             clock: std::time::Instant::now(),
             waited_ns: AtomicU64::new(0),
             trace: std::env::var_os("DEM_MPI_TRACE").is_some(),
+            recut_always: std::env::var_os("DEM_MPI_RECUT").is_some(),
         };
         sim.domain.0 = Some(Box::new(d));
         Ok(())
@@ -1229,9 +1235,15 @@ impl Decomposition {
     }
 
     /// Whether the ranks' measured times ask for a new cut (collective where [`Self::timed`]):
-    /// some rank's exceeds the mean by [`REBALANCE_TIMED`].
+    /// some rank's exceeds the mean by [`REBALANCE_TIMED`] (or always, where some rank has
+    /// `DEM_MPI_RECUT`: the ranks decide alike from the same gathered words).
     fn uneven_times(&self, sim: &Simulation) -> bool {
-        self.timed(sim) && uneven(&self.gather_all(&[self.busy()]), REBALANCE_TIMED)
+        if !self.timed(sim) {
+            return false;
+        }
+        let all = self.gather_all(&[self.busy(), f64::from(u8::from(self.recut_always))]);
+        let busy: Vec<f64> = all.iter().step_by(2).copied().collect();
+        all.iter().skip(1).step_by(2).any(|&f| f != 0.0) || uneven(&busy, REBALANCE_TIMED)
     }
 
     /// [`Domain::redistribute`], the bricks cut again by the measured times with `recut`.

@@ -145,6 +145,17 @@ fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
     // between the ranks for it
     let in_place = log.lines().filter(|l| l.contains(": reordered in place")).count();
     assert_eq!(in_place, 4, "{log}");
+    // the bricks cut again in the step of each reorder (the rebuild it asks for comes 1000
+    // steps after the last cut): the redistribution then carries the springs the reorder keeps
+    // by ids (a re-cut by measured time at step 1000 once lost them)
+    let r = dir.path().join("recut");
+    let env = [("DEM_MPI_TRACE", "1"), ("DEM_MPI_RECUT", "1")];
+    let log = ok(mpirun_with(2, &args(&r).iter().map(String::as_str).collect::<Vec<_>>(), &env));
+    same_files(&s, &r);
+    for step in [1000, 2000] {
+        let cut = format!("step {step}: bricks cut by the ranks' measured time");
+        assert!(log.contains(&cut), "no re-cut at step {step}: {log}");
+    }
 }
 
 /// Callbacks that read every particle and change some: the whole scene is gathered for them,
