@@ -463,7 +463,7 @@ impl Bricks {
     /// c_b − margin ≤ y < c_(b+1) + margin (none for a NaN).
     fn widened(&self, a: usize, y: f64, margin: f64) -> std::ops::Range<usize> {
         let (c, d) = (&self.cuts[a], self.dims[a]);
-        // the bricks before `first` end below y − margin (all of them for a NaN)
+        // the bricks before `first` end at or below y − margin (all of them for a NaN)
         let first = c[1..=d].partition_point(|&hi| y.partial_cmp(&(hi + margin)) != Some(std::cmp::Ordering::Less));
         let end = c[..d].partition_point(|&lo| y >= lo - margin);
         first..end.max(first)

@@ -121,7 +121,8 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
 
 /// The crossing scene with 9000 moving particles: memory reorders (every 1000 steps from 8192
 /// particles on) give every particle a new place in the order while the bricks are cut across a
-/// periodic axis; the files are still the serial run's.
+/// periodic axis; the files are still the serial run's, also where the bricks are cut again in
+/// the reorders' steps (`DEM_MPI_RECUT`).
 #[test]
 fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
     let _one = one_at_a_time();
