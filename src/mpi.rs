@@ -884,7 +884,6 @@ impl Decomposition {
         self.waiting(|| exchange(&out)).concat()
     }
 
-    /// The first keys of the whole scene's force blocks after the first.
     /// The first slot of each of this rank's force blocks (and the end): where the whole
     /// scene's blocks, which start at [`Self::find_block_keys`], cut its keys.
     fn block_starts(&self) -> Vec<u32> {
@@ -895,6 +894,7 @@ impl Decomposition {
         starts
     }
 
+    /// The first keys of the whole scene's force blocks after the first.
     fn find_block_keys(&self) -> Vec<u64> {
         let n = self.whole_len;
         let block = force_block(n);
