@@ -144,6 +144,16 @@ impl ContactParams {
         self.kind.has_rolling_and_torsion() && (self.rolling_friction != 0.0 || self.torsion_friction != 0.0)
     }
 
+    /// The sliding friction coefficients.
+    pub fn sliding_law(&self) -> crate::contact::friction::Sliding {
+        crate::contact::friction::Sliding {
+            friction: self.sliding_friction,
+            friction_static: self.sliding_friction_static,
+            stiffness: self.sliding_stiffness,
+            dissipation: self.sliding_dissipation,
+        }
+    }
+
     /// Stiffness and dissipation acting for a collision of harmonic mean mass M (kg):
     /// (k M, γ M) under constant restitution, else (k, γ).
     pub fn effective_normal(&self, mass: f64) -> (f64, f64) {

@@ -49,6 +49,8 @@ pub trait Springs: Copy + Default + PartialEq + Send + Sync {
     fn rolling_torsion(&mut self) -> (&mut Vec3, &mut Vec3);
     /// Every spring is +0 to the bit (the default; a −0 is not).
     fn is_unset(&self) -> bool;
+    /// `springs` as sliding springs alone, or back as they are where they keep more.
+    fn sliding_only(springs: &mut [Self]) -> Result<&mut [Vec3], &mut [Self]>;
 }
 
 impl Springs for Vec3 {
@@ -69,6 +71,9 @@ impl Springs for Vec3 {
     #[inline(always)]
     fn is_unset(&self) -> bool {
         (self.x.to_bits() | self.y.to_bits() | self.z.to_bits()) == 0
+    }
+    fn sliding_only(springs: &mut [Self]) -> Result<&mut [Vec3], &mut [Self]> {
+        Ok(springs)
     }
 }
 
@@ -91,6 +96,9 @@ impl Springs for History {
     fn is_unset(&self) -> bool {
         self.is_default_bits()
     }
+    fn sliding_only(springs: &mut [Self]) -> Result<&mut [Vec3], &mut [Self]> {
+        Err(springs)
+    }
 }
 
 /// Tangential force on P and contact torque τ_c on P (−τ_c on I); updates the springs. Rolling
@@ -98,36 +106,12 @@ impl Springs for History {
 // inlined into the pair and wall kernels: the kinematics stay in registers
 #[inline(always)]
 pub fn apply<H: Springs>(p: &ContactParams, h: &mut H, k: &Kinematics, normal_force_abs: f64, dt: f64) -> (Vec3, Vec3) {
-    let mut force = Vec3::zeros();
     let mut torque = Vec3::zeros();
     if normal_force_abs == 0.0 {
-        return (force, torque);
+        return (Vec3::zeros(), torque);
     }
     let n = k.normal;
-    if p.sliding_friction != 0.0 {
-        let vt = k.v_rel - n * k.v_n;
-        let (kt, gt) = (p.sliding_stiffness, p.sliding_dissipation);
-        let sliding = h.sliding();
-        if kt != 0.0 {
-            let sv = spring_velocity(&vt, sliding, k);
-            *sliding += sv * dt;
-            let mut ft = -*sliding * kt - vt * gt;
-            let f2 = ft.norm_squared();
-            if f2 > (p.sliding_friction_static * normal_force_abs).powi(2) {
-                ft *= p.sliding_friction * normal_force_abs / f2.sqrt();
-                *sliding = -(ft + vt * gt) / kt;
-            }
-            force = ft;
-        } else {
-            let mut ft = -vt * gt;
-            let f2 = ft.norm_squared();
-            let cap = p.sliding_friction * normal_force_abs;
-            if f2 > cap * cap {
-                ft *= cap / f2.sqrt();
-            }
-            force = ft;
-        }
-    }
+    let force = sliding(&p.sliding_law(), h.sliding(), k, normal_force_abs, dt);
     if H::ROLLING && p.kind.has_rolling_and_torsion() {
         let (rolling, torsion) = h.rolling_torsion();
         let diameter = 2.0 * k.r_eff;
@@ -158,6 +142,48 @@ pub fn apply<H: Springs>(p: &ContactParams, h: &mut H, k: &Kinematics, normal_fo
         }
     }
     (force, torque)
+}
+
+/// The coefficients of sliding friction between two species.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sliding {
+    /// Dynamic coefficient μ.
+    pub friction: f64,
+    /// Static coefficient μ_s.
+    pub friction_static: f64,
+    /// Spring stiffness k_t (N/m); 0: a dashpot alone.
+    pub stiffness: f64,
+    /// Dashpot coefficient γ_t (kg/s).
+    pub dissipation: f64,
+}
+
+/// Sliding friction of one contact (see the module doc): the tangential force on P, with the
+/// `spring` ξ_t stretched and, on slip, reset to the cap. Nothing acts (and ξ_t stays) where
+/// μ = 0 or f_n = 0. Written without branches, each case a selection: the pair kernel runs it
+/// for several contacts at once ([`crate::pipeline`]'s lanes), with the same bits as one by one.
+#[inline(always)]
+pub fn sliding(law: &Sliding, spring: &mut Vec3, k: &Kinematics, normal_force_abs: f64, dt: f64) -> Vec3 {
+    let (kt, gt) = (law.stiffness, law.dissipation);
+    let vt = k.v_rel - k.normal * k.v_n;
+    let stretched = *spring + spring_velocity(&vt, spring, k) * dt;
+    let damping = vt * gt;
+    let with_spring = kt != 0.0;
+    let trial = if with_spring { -stretched * kt - damping } else { -damping };
+    let f2 = trial.norm_squared();
+    let limit = if with_spring { law.friction_static } else { law.friction } * normal_force_abs;
+    let slip = f2 > limit * limit;
+    let capped = trial * (law.friction * normal_force_abs / f2.sqrt());
+    let force = if slip { capped } else { trial };
+    let kept = if !with_spring {
+        *spring
+    } else if slip {
+        -(capped + damping) / kt
+    } else {
+        stretched
+    };
+    let acts = law.friction != 0.0 && normal_force_abs != 0.0;
+    *spring = if acts { kept } else { *spring };
+    if acts { force } else { Vec3::zeros() }
 }
 
 /// Spring velocity: v for a wall; v − (ξ·(v_P − v_I)) n / |x_P − x_I| for a pair.

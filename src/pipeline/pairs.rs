@@ -12,6 +12,8 @@ use crate::math::Vec3;
 use crate::parallel;
 use crate::simulation::Simulation;
 
+mod lanes;
+
 impl Simulation {
     /// Contact forces of all candidate pairs, force block by force block (see
     /// [`crate::neighbor`]): each block computes its own pairs and adds them to its particles,
@@ -169,11 +171,63 @@ impl<'a, H: Send> Block<'a, H> {
     }
 }
 
-/// Store a torque sum (only with friction; without, torques are not touched).
-#[inline(always)]
-fn tp_store<const FRICTION: bool>(torque: &mut [Vec3], i: usize, t: Vec3) {
-    if FRICTION {
-        torque[i] = t;
+/// The pairs' forces and torques added to their particles in pair order: F to P, −F to I, and
+/// the torques to both (with friction; without, torques are not touched). The pairs come
+/// sorted by P, so P's sums are carried in registers from its first pair to its last (the same
+/// additions in the same order as through memory, without a store and a reload per pair).
+struct Sums {
+    /// The particle whose sums are carried, or none yet.
+    cur: usize,
+    force: Vec3,
+    torque: Vec3,
+}
+
+impl Sums {
+    fn new() -> Self {
+        Sums { cur: usize::MAX, force: Vec3::zeros(), torque: Vec3::zeros() }
+    }
+
+    /// Add a pair's force `f` on `a` (−f on `b`, where `b` is among `force`'s particles; I >
+    /// P, so never the carried one) and its torques `tq` on both.
+    #[inline(always)]
+    fn add<const FRICTION: bool>(
+        &mut self,
+        force: &mut [Vec3],
+        torque: &mut [Vec3],
+        a: usize,
+        b: usize,
+        f: Vec3,
+        tq: [Vec3; 2],
+    ) {
+        if a != self.cur {
+            self.finish::<FRICTION>(force, torque);
+            self.cur = a;
+            self.force = force[a];
+            if FRICTION {
+                self.torque = torque[a];
+            }
+        }
+        self.force += f;
+        if FRICTION {
+            self.torque += tq[0];
+        }
+        if b < force.len() {
+            force[b] -= f;
+            if FRICTION {
+                torque[b] += tq[1];
+            }
+        }
+    }
+
+    /// Store the carried sums.
+    #[inline(always)]
+    fn finish<const FRICTION: bool>(&self, force: &mut [Vec3], torque: &mut [Vec3]) {
+        if self.cur != usize::MAX {
+            force[self.cur] = self.force;
+            if FRICTION {
+                torque[self.cur] = self.torque;
+            }
+        }
     }
 }
 
@@ -219,9 +273,8 @@ impl PairCtx<'_> {
     /// `torque` hold from particle `first` on: F on P, −F on I where I is among them. A pair's
     /// force and touching flag (and torques, with friction) go into `out` with `RECORD`, or
     /// where I is not among them (a cross pair, possible with `CROSS`); with friction the
-    /// touching flags always, and the springs in place. The pairs are sorted by P, so P's sum is carried in
-    /// registers from its first pair to its last (the same additions in the same order as
-    /// through memory, without a store and a reload per pair). With `AHEAD` the position and
+    /// touching flags always, and the springs in place; the sums as [`Sums`] adds them. Sliding
+    /// friction alone goes to [`PairCtx::sliding_pairs`], the same in lanes. With `AHEAD` the position and
     /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
     /// meanwhile: every candidate reads both, most do not touch and read nothing else.
     #[inline]
@@ -241,6 +294,19 @@ impl PairCtx<'_> {
         torque: &mut [Vec3],
         first: usize,
     ) {
+        // sliding friction alone: in lanes
+        let out = if FRICTION {
+            match H::sliding_only(out.hist) {
+                Ok(hist) => {
+                    let out = PairOut { force: out.force, touch: out.touch, hist, torque: out.torque };
+                    return self
+                        .sliding_pairs::<PERIODIC, RECORD, CROSS, AHEAD>(pairs, image, out, force, torque, first);
+                }
+                Err(hist) => PairOut { hist, ..out },
+            }
+        } else {
+            out
+        };
         // the per-particle arrays cut to one length and the per-pair outputs to the number of
         // pairs: one bounds check on an index then covers all the arrays it reads
         let ctx = PairCtx { b: self.b.same_length(), ..*self };
@@ -251,9 +317,7 @@ impl PairCtx<'_> {
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist_out, torque_out) =
             if FRICTION { (&mut out.hist[..m], &mut out.torque[..m]) } else { (out.hist, out.torque) };
-        // the particle whose sums are in (fp, tp), or none yet
-        let mut cur = usize::MAX;
-        let (mut fp, mut tp) = (Vec3::zeros(), Vec3::zeros());
+        let mut sums = Sums::new();
         for (k, pr) in pairs.iter().enumerate() {
             if AHEAD && let Some(next) = pairs.get(k + PREFETCH_AHEAD) {
                 prefetch(&ctx.b.pos[next[1] as usize]);
@@ -289,34 +353,18 @@ impl PairCtx<'_> {
                     torque_out[k] = tq;
                 }
             }
-            let (a, b) = (a_at, b_at);
-            if a != cur {
-                if cur != usize::MAX {
-                    force[cur] = fp;
-                    tp_store::<FRICTION>(torque, cur, tp);
-                }
-                cur = a;
-                fp = force[a];
-                if FRICTION {
-                    tp = torque[a];
-                }
-            }
-            fp += f;
-            if FRICTION {
-                tp += tq[0];
-            }
-            // I > P: never the particle in registers
-            if b < force.len() {
-                force[b] -= f;
-                if FRICTION {
-                    torque[b] += tq[1];
-                }
-            }
+            sums.add::<FRICTION>(force, torque, a_at, b_at, f, tq);
         }
-        if cur != usize::MAX {
-            force[cur] = fp;
-            tp_store::<FRICTION>(torque, cur, tp);
-        }
+        sums.finish::<FRICTION>(force, torque);
+    }
+
+    /// Normal stiffness and dissipation (k, γ) between particles a and b.
+    #[inline(always)]
+    fn normal_law(&self, a: usize, b: usize) -> (f64, f64) {
+        self.laws.normal(self.b.species[a], self.b.species[b] as usize, || {
+            let (ma, mb) = (self.b.mass[a], self.b.mass[b]);
+            2.0 * ma * mb / (ma + mb)
+        })
     }
 
     /// Contact force on P (= a) and torques on P and I of one pair, or `None` if not touching.
@@ -339,41 +387,105 @@ impl PairCtx<'_> {
         if d2 >= rs * rs || d2 == 0.0 {
             return None;
         }
-        // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
-        let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
-        let inv_dist = dist * inv_d2;
-        let overlap = rs - dist;
-        let (sa, sb) = (self.b.species[a], self.b.species[b] as usize);
-        let (kn, gn) = self.laws.normal(sa, sb, || {
-            let (ma, mb) = (self.b.mass[a], self.b.mass[b]);
-            2.0 * ma * mb / (ma + mb)
-        });
+        let (kn, gn) = self.normal_law(a, b);
         if !FRICTION {
+            // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
+            let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
+            let inv_dist = dist * inv_d2;
+            let overlap = rs - dist;
             // v_n = (v_a − v_b)·d/|d| and F = f_n n = d (f_n/|d|): the dot product with d waits
             // for no square root, and after it only multiplications do
             let vn = (self.b.vel[a] - self.b.vel[b]).dot(&d) * inv_dist;
             return Some((d * (normal::force(kn, gn, overlap, vn) * inv_dist), [Vec3::zeros(); 2]));
         }
+        let t = Touching {
+            d,
+            d2,
+            ra,
+            rb,
+            xa: self.b.pos[a],
+            va: self.b.vel[a],
+            vb: self.b.vel[b],
+            wa: self.b.ang_vel[a],
+            wb: self.b.ang_vel[b],
+            kn,
+            gn,
+        };
+        let law = self.laws.get(self.b.species[a], self.b.species[b] as usize);
+        let c = t.frictional();
+        let (ft, tau_c) = friction::apply(law, hist, &c.kin, c.f_n.abs(), self.dt);
+        Some(c.forces(ft, tau_c))
+    }
+}
+
+/// What the force of a touching pair P, I depends on, gathered: d = x_P − x_I (nearest image)
+/// and |d|², the radii, P's position, both velocities and angular velocities, and the normal
+/// law's k and γ.
+#[derive(Clone, Copy)]
+pub(super) struct Touching {
+    pub(super) d: Vec3,
+    pub(super) d2: f64,
+    pub(super) ra: f64,
+    pub(super) rb: f64,
+    pub(super) xa: Vec3,
+    pub(super) va: Vec3,
+    pub(super) vb: Vec3,
+    pub(super) wa: Vec3,
+    pub(super) wb: Vec3,
+    pub(super) kn: f64,
+    pub(super) gn: f64,
+}
+
+impl Touching {
+    /// The kinematics of the contact, with friction: at the contact point c = x_P − n (r_P −
+    /// δ/2), the relative velocity v_rel = v_P + ω_P × (c − x_P) − v_I − ω_I × (c − x_I) gives
+    /// v_n = v_rel·n and f_n = k δ − γ v_n.
+    #[inline(always)]
+    pub(super) fn frictional(&self) -> Contact {
+        let Touching { d, d2, ra, rb, xa, va, vb, wa, wb, kn, gn } = *self;
+        let rs = ra + rb;
+        // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
+        let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
+        let inv_dist = dist * inv_d2;
+        let overlap = rs - dist;
         let n = d * inv_dist;
-        let xa = self.b.pos[a];
         let xb = xa - d; // image of b next to a
         let cp = xa - n * (ra - 0.5 * overlap);
-        let (wa, wb) = (self.b.ang_vel[a], self.b.ang_vel[b]);
-        let v_rel = self.b.vel[a] + wa.cross(&(cp - xa)) - self.b.vel[b] - wb.cross(&(cp - xb));
+        let v_rel = va + wa.cross(&(cp - xa)) - vb - wb.cross(&(cp - xb));
         // as without friction, so that the normal force is the same where friction adds nothing
         let vn = v_rel.dot(&d) * inv_dist;
-        let fnm = normal::force(kn, gn, overlap, vn);
         let kin = friction::Kinematics {
             normal: n,
             v_rel,
             v_n: vn,
             w_rel: wa - wb,
-            v_centres: self.b.vel[a] - self.b.vel[b],
+            v_centres: va - vb,
             distance: dist,
             r_eff: ra * rb / rs,
         };
-        let (ft, tau_c) = friction::apply(self.laws.get(sa, sb), hist, &kin, fnm.abs(), self.dt);
-        let f = d * (fnm * inv_dist) + ft;
-        Some((f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)]))
+        Contact { kin, f_n: normal::force(kn, gn, overlap, vn), d, inv_dist, xa, xb, cp }
+    }
+}
+
+/// A touching pair's contact ([`Touching::frictional`]), waiting for its tangential force.
+pub(super) struct Contact {
+    pub(super) kin: friction::Kinematics,
+    /// Normal force f_n (N, positive = repulsive).
+    pub(super) f_n: f64,
+    d: Vec3,
+    inv_dist: f64,
+    xa: Vec3,
+    xb: Vec3,
+    cp: Vec3,
+}
+
+impl Contact {
+    /// With the tangential force F_t and the contact torque τ_c on P: the force F = f_n n + F_t
+    /// on P (−F on I) and the torques τ_c + (c − x_P) × F on P and −τ_c + (x_I − c) × F on I.
+    #[inline(always)]
+    pub(super) fn forces(&self, ft: Vec3, tau_c: Vec3) -> (Vec3, [Vec3; 2]) {
+        let Contact { d, inv_dist, xa, xb, cp, .. } = self;
+        let f = d * (self.f_n * inv_dist) + ft;
+        (f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)])
     }
 }
