@@ -232,6 +232,70 @@ mod tests {
         assert!((h.sliding.x * 100.0 - 0.5).abs() < 1e-12);
     }
 
+    /// Sliding friction case by case, as the module doc states it (with branches).
+    fn sliding_by_cases(p: &Sliding, spring: &mut Vec3, k: &Kinematics, fn_abs: f64, dt: f64) -> Vec3 {
+        if p.friction == 0.0 || fn_abs == 0.0 {
+            return Vec3::zeros();
+        }
+        let vt = k.v_rel - k.normal * k.v_n;
+        let (kt, gt) = (p.stiffness, p.dissipation);
+        if kt == 0.0 {
+            let ft = -vt * gt;
+            let cap = p.friction * fn_abs;
+            return if ft.norm_squared() > cap * cap { ft * (cap / ft.norm_squared().sqrt()) } else { ft };
+        }
+        *spring += spring_velocity(&vt, spring, k) * dt;
+        let mut ft = -*spring * kt - vt * gt;
+        let f2 = ft.norm_squared();
+        if f2 > (p.friction_static * fn_abs).powi(2) {
+            ft *= p.friction * fn_abs / f2.sqrt();
+            *spring = -(ft + vt * gt) / kt;
+        }
+        ft
+    }
+
+    #[test]
+    fn the_sliding_law_without_branches_is_the_law_case_by_case() {
+        let mut rng = crate::math::rng::MercuryRng::with_seed(7);
+        let mut u = |a: f64, b: f64| rng.uniform(a, b);
+        let mut seen = [0usize; 4]; // stick, slip, dashpot alone, nothing acting
+        for i in 0..4000 {
+            let normal = Vec3::new(u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)).normalize();
+            let v_rel = Vec3::new(u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0));
+            let kin = Kinematics {
+                normal,
+                v_rel,
+                v_n: v_rel.dot(&normal),
+                w_rel: Vec3::zeros(),
+                v_centres: Vec3::new(u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)),
+                // every tenth a wall contact
+                distance: if i % 10 == 0 { 0.0 } else { u(0.009, 0.01) },
+                r_eff: 0.0025,
+            };
+            let law = Sliding {
+                friction: if i % 13 == 0 { 0.0 } else { u(0.1, 0.6) },
+                friction_static: u(0.1, 0.8),
+                stiffness: if i % 7 == 0 { 0.0 } else { u(10.0, 1000.0) },
+                dissipation: u(0.0, 0.05),
+            };
+            let fn_abs = if i % 17 == 0 { 0.0 } else { u(0.0, 2.0) };
+            let spring = Vec3::new(u(-1e-3, 1e-3), u(-1e-3, 1e-3), u(-1e-3, 1e-3));
+            let (mut a, mut b) = (spring, spring);
+            let fa = sliding(&law, &mut a, &kin, fn_abs, 1e-3);
+            let fb = sliding_by_cases(&law, &mut b, &kin, fn_abs, 1e-3);
+            assert_eq!((fa, a), (fb, b), "case {i}");
+            let case = match () {
+                _ if law.friction == 0.0 || fn_abs == 0.0 => 3,
+                _ if law.stiffness == 0.0 => 2,
+                // slip: the force at the cap, the spring set back to it
+                _ if (fa.norm() - law.friction * fn_abs).abs() <= 1e-12 * fn_abs => 1,
+                _ => 0,
+            };
+            seen[case] += 1;
+        }
+        assert!(seen.iter().all(|&c| c > 100), "every case drawn often: {seen:?}");
+    }
+
     #[test]
     fn the_sliding_spring_alone_gives_the_same_bits_as_all_three() {
         let mut p = ContactParams::new(SpeciesKind::LinearViscoelasticFriction);

@@ -62,12 +62,71 @@ struct Columns {
     spring: Col3,
 }
 
+impl Columns {
+    fn new() -> Self {
+        Columns {
+            d: Col3::ZERO,
+            d2: [0.0; CHUNK],
+            ra: [0.0; CHUNK],
+            rb: [0.0; CHUNK],
+            xa: Col3::ZERO,
+            va: Col3::ZERO,
+            vb: Col3::ZERO,
+            wa: Col3::ZERO,
+            wb: Col3::ZERO,
+            kn: [0.0; CHUNK],
+            gn: [0.0; CHUNK],
+            mu: [0.0; CHUNK],
+            mu_static: [0.0; CHUNK],
+            kt: [0.0; CHUNK],
+            gt: [0.0; CHUNK],
+            spring: Col3::ZERO,
+        }
+    }
+}
+
 /// The results of a chunk's touching pairs: the force on P, the torques on P and I, the spring.
 struct Results {
     force: Col3,
     torque_p: Col3,
     torque_i: Col3,
     spring: Col3,
+}
+
+#[cfg(test)]
+impl Columns {
+    /// Pair `j` alone, in the first slot.
+    fn one(&self, j: usize) -> Columns {
+        let mut c = Columns::new();
+        let copy3 = |to: &mut Col3, from: &Col3| to.set(0, from.get(j));
+        copy3(&mut c.d, &self.d);
+        copy3(&mut c.xa, &self.xa);
+        copy3(&mut c.va, &self.va);
+        copy3(&mut c.vb, &self.vb);
+        copy3(&mut c.wa, &self.wa);
+        copy3(&mut c.wb, &self.wb);
+        copy3(&mut c.spring, &self.spring);
+        for (to, from) in [
+            (&mut c.d2, &self.d2),
+            (&mut c.ra, &self.ra),
+            (&mut c.rb, &self.rb),
+            (&mut c.kn, &self.kn),
+            (&mut c.gn, &self.gn),
+            (&mut c.mu, &self.mu),
+            (&mut c.mu_static, &self.mu_static),
+            (&mut c.kt, &self.kt),
+            (&mut c.gt, &self.gt),
+        ] {
+            to[0] = from[j];
+        }
+        c
+    }
+}
+
+impl Results {
+    fn new() -> Self {
+        Results { force: Col3::ZERO, torque_p: Col3::ZERO, torque_i: Col3::ZERO, spring: Col3::ZERO }
+    }
 }
 
 /// The contact law of the first `n` pairs of `c`.
@@ -152,25 +211,8 @@ impl PairCtx<'_> {
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist, torque_out) = (&mut out.hist[..m], &mut out.torque[..m]);
         let law = law_fn();
-        let mut c = Columns {
-            d: Col3::ZERO,
-            d2: [0.0; CHUNK],
-            ra: [0.0; CHUNK],
-            rb: [0.0; CHUNK],
-            xa: Col3::ZERO,
-            va: Col3::ZERO,
-            vb: Col3::ZERO,
-            wa: Col3::ZERO,
-            wb: Col3::ZERO,
-            kn: [0.0; CHUNK],
-            gn: [0.0; CHUNK],
-            mu: [0.0; CHUNK],
-            mu_static: [0.0; CHUNK],
-            kt: [0.0; CHUNK],
-            gt: [0.0; CHUNK],
-            spring: Col3::ZERO,
-        };
-        let mut r = Results { force: Col3::ZERO, torque_p: Col3::ZERO, torque_i: Col3::ZERO, spring: Col3::ZERO };
+        let mut c = Columns::new();
+        let mut r = Results::new();
         // the chunk's touching pairs, in order, and the others
         let (mut list, mut apart) = ([0u32; CHUNK], [0u32; CHUNK]);
         let mut sums = Sums::new();
@@ -239,5 +281,56 @@ impl PairCtx<'_> {
             }
         }
         sums.finish::<true>(force, torque);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Columns of random touching pairs: overlaps from 0 to 2 % of a diameter, springs of
+    /// ~1 N against a cap μ f_n of 0 to 20 N (the first pairs slip, the last stick), and every
+    /// 5th pair without normal dissipation, 7th without a tangential spring, 11th without
+    /// friction.
+    fn random_columns(seed: u64) -> Columns {
+        let mut rng = crate::math::rng::MercuryRng::with_seed(seed);
+        let mut u = |a: f64, b: f64| rng.uniform(a, b);
+        let mut v3 = |s: f64| Vec3::new(u(-s, s), u(-s, s), u(-s, s));
+        let mut c = Columns::new();
+        for j in 0..CHUNK {
+            let (ra, rb) = (0.005 * (1.0 + 0.1 * (j % 3) as f64), 0.005);
+            let d = v3(1.0).normalize() * ((ra + rb) * (1.0 - 0.02 * (j as f64 + 0.5) / CHUNK as f64));
+            c.d.set(j, d);
+            c.d2[j] = d.norm_squared();
+            (c.ra[j], c.rb[j]) = (ra, rb);
+            c.xa.set(j, v3(0.1));
+            c.va.set(j, v3(0.5));
+            c.vb.set(j, v3(0.5));
+            c.wa.set(j, v3(50.0));
+            c.wb.set(j, v3(50.0));
+            (c.kn[j], c.gn[j]) = (2e5, if j % 5 == 0 { 0.0 } else { 0.3 });
+            (c.mu[j], c.mu_static[j]) = (if j % 11 == 0 { 0.0 } else { 0.5 }, 0.5);
+            (c.kt[j], c.gt[j]) = (if j % 7 == 0 { 0.0 } else { 5e4 }, 0.1);
+            c.spring.set(j, v3(2e-5));
+        }
+        c
+    }
+
+    #[test]
+    fn the_law_in_lanes_gives_the_bits_of_one_pair_at_a_time() {
+        let dt = 1e-5;
+        for (seed, n) in [(1, CHUNK), (2, 37), (3, 1)] {
+            let c = random_columns(seed);
+            let mut lanes = Results::new();
+            law_fn()(&c, &mut lanes, n, dt);
+            for j in 0..n {
+                // one pair at a time: black_box keeps the compiler from doing several at once
+                let mut one = Results::new();
+                law(std::hint::black_box(&c.one(j)), &mut one, std::hint::black_box(1), dt);
+                let a = [lanes.force.get(j), lanes.torque_p.get(j), lanes.torque_i.get(j), lanes.spring.get(j)];
+                let b = [one.force.get(0), one.torque_p.get(0), one.torque_i.get(0), one.spring.get(0)];
+                assert_eq!(a.map(|v| v.map(f64::to_bits)), b.map(|v| v.map(f64::to_bits)), "pair {j} of {n}");
+            }
+        }
     }
 }
