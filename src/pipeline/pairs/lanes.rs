@@ -18,8 +18,9 @@ use super::{PREFETCH_AHEAD, PairCtx, PairOut, Sums, Touching, prefetch};
 use crate::contact::friction::{self, Sliding, Springs};
 use crate::math::Vec3;
 
-/// Candidate pairs a chunk: its columns (~17 KB) stay in the first-level cache.
-const CHUNK: usize = 64;
+/// Candidate pairs a chunk: its columns (~35 KB) stay in the first-level cache (64 was 5–10 %
+/// slower on chute-64000, 256 20–35 %).
+const CHUNK: usize = 128;
 
 /// A vector quantity of a chunk's pairs, a column a component.
 struct Col3 {
