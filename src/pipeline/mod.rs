@@ -32,8 +32,9 @@
 //! reads them, the minimum image only for pairs near a periodic boundary.
 //!
 //! The passes over memory live in files of their own: `particles.rs` (kinematics and body
-//! forces), `walls.rs` (particle-wall contacts), `pairs.rs` (particle-particle contacts), with
-//! what the two contact kernels share in `shared.rs`.
+//! forces), `walls.rs` (particle-wall contacts), `pairs.rs` (particle-particle contacts; with
+//! sliding friction alone, `pairs/lanes.rs`: the contact law of many pairs at once, in vector
+//! lanes, with the same bits), with what the two contact kernels share in `shared.rs`.
 
 mod pairs;
 mod particles;

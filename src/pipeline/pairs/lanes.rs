@@ -1,8 +1,8 @@
 //! The pair kernel of sliding friction (the springs a [`Vec3`] per contact: chutes, hoppers,
 //! drums without rolling friction) in lanes: the contact law of many touching pairs at once.
-//! A frictional contact is a long chain of dependent operations (a square root, three
+//! A frictional contact is a long chain of dependent operations (two square roots, six
 //! divisions, the Coulomb cap); one pair after another, the processor waits on the chain and on
-//! a branch that guesses touching wrong half the time. Here the candidates go in chunks of
+//! a branch that guesses touching wrong about half the time. Here the candidates go in chunks of
 //! [`CHUNK`]:
 //!
 //! 1. which touch: d = x_P − x_I (nearest image) and |d|² of each, the touching ones listed in
@@ -249,8 +249,8 @@ impl PairCtx<'_> {
                 }
             }
             // 2. the inputs of the touching pairs, gathered
-            for j in 0..n {
-                let k = list[j] as usize;
+            for (j, &k) in list[..n].iter().enumerate() {
+                let k = k as usize;
                 let (pa, pb) = (pairs[k][0] as usize, pairs[k][1] as usize);
                 (c.ra[j], c.rb[j]) = (b.radius[pa], b.radius[pb]);
                 c.xa.set(j, b.pos[pa]);
@@ -267,8 +267,8 @@ impl PairCtx<'_> {
             // 3. the law, in lanes
             law(&c, &mut r, n, ctx.dt);
             // 4. the sums, in pair order
-            for j in 0..n {
-                let k = list[j] as usize;
+            for (j, &k) in list[..n].iter().enumerate() {
+                let k = k as usize;
                 let f = r.force.get(j);
                 let tq = [r.torque_p.get(j), r.torque_i.get(j)];
                 hist[k] = r.spring.get(j);
