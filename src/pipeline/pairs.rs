@@ -274,9 +274,9 @@ impl PairCtx<'_> {
     /// force and touching flag (and torques, with friction) go into `out` with `RECORD`, or
     /// where I is not among them (a cross pair, possible with `CROSS`); with friction the
     /// touching flags always, and the springs in place; the sums as [`Sums`] adds them. Sliding
-    /// friction alone goes to [`PairCtx::sliding_pairs`], the same in lanes. With `AHEAD` the position and
-    /// radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into the cache
-    /// meanwhile: every candidate reads both, most do not touch and read nothing else.
+    /// friction alone goes to [`PairCtx::sliding_pairs`], the same in lanes. With `AHEAD` the
+    /// position and radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into
+    /// the cache meanwhile: every candidate reads both, most do not touch and read nothing else.
     #[inline]
     fn pairs<
         H: Springs,
