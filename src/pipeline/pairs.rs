@@ -358,6 +358,38 @@ impl PairCtx<'_> {
         sums.finish::<FRICTION>(force, torque);
     }
 
+    /// d = x_P − x_I (the nearest image if `image`), |d|², and whether P = a and I = b touch:
+    /// |d| < r_P + r_I and d ≠ 0.
+    #[inline(always)]
+    fn separation(&self, a: usize, b: usize, image: bool) -> (Vec3, f64, bool) {
+        let mut d = self.b.pos[a] - self.b.pos[b];
+        if image {
+            self.mi.apply(&mut d);
+        }
+        let rs = self.b.radius[a] + self.b.radius[b];
+        let d2 = d.norm_squared();
+        (d, d2, !(d2 >= rs * rs || d2 == 0.0))
+    }
+
+    /// What the force of the touching pair P = a, I = b at separation d (|d|² = `d2`) depends on.
+    #[inline(always)]
+    fn touching(&self, a: usize, b: usize, d: Vec3, d2: f64) -> Touching {
+        let (kn, gn) = self.normal_law(a, b);
+        Touching {
+            d,
+            d2,
+            ra: self.b.radius[a],
+            rb: self.b.radius[b],
+            xa: self.b.pos[a],
+            va: self.b.vel[a],
+            vb: self.b.vel[b],
+            wa: self.b.ang_vel[a],
+            wb: self.b.ang_vel[b],
+            kn,
+            gn,
+        }
+    }
+
     /// Normal stiffness and dissipation (k, γ) between particles a and b.
     #[inline(always)]
     fn normal_law(&self, a: usize, b: usize) -> (f64, f64) {
@@ -377,18 +409,13 @@ impl PairCtx<'_> {
         image: bool,
         hist: &mut H,
     ) -> Option<(Vec3, [Vec3; 2])> {
-        let mut d = self.b.pos[a] - self.b.pos[b];
-        if image {
-            self.mi.apply(&mut d);
-        }
-        let (ra, rb) = (self.b.radius[a], self.b.radius[b]);
-        let rs = ra + rb;
-        let d2 = d.norm_squared();
-        if d2 >= rs * rs || d2 == 0.0 {
+        let (d, d2, touching) = self.separation(a, b, image);
+        if !touching {
             return None;
         }
-        let (kn, gn) = self.normal_law(a, b);
         if !FRICTION {
+            let (kn, gn) = self.normal_law(a, b);
+            let rs = self.b.radius[a] + self.b.radius[b];
             // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
             let (dist, inv_d2) = (d2.sqrt(), 1.0 / d2);
             let inv_dist = dist * inv_d2;
@@ -398,21 +425,8 @@ impl PairCtx<'_> {
             let vn = (self.b.vel[a] - self.b.vel[b]).dot(&d) * inv_dist;
             return Some((d * (normal::force(kn, gn, overlap, vn) * inv_dist), [Vec3::zeros(); 2]));
         }
-        let t = Touching {
-            d,
-            d2,
-            ra,
-            rb,
-            xa: self.b.pos[a],
-            va: self.b.vel[a],
-            vb: self.b.vel[b],
-            wa: self.b.ang_vel[a],
-            wb: self.b.ang_vel[b],
-            kn,
-            gn,
-        };
         let law = self.laws.get(self.b.species[a], self.b.species[b] as usize);
-        let c = t.frictional();
+        let c = self.touching(a, b, d, d2).frictional();
         let (ft, tau_c) = friction::apply(law, hist, &c.kin, c.f_n.abs(), self.dt);
         Some(c.forces(ft, tau_c))
     }
@@ -422,18 +436,18 @@ impl PairCtx<'_> {
 /// and |d|², the radii, P's position, both velocities and angular velocities, and the normal
 /// law's k and γ.
 #[derive(Clone, Copy)]
-pub(super) struct Touching {
-    pub(super) d: Vec3,
-    pub(super) d2: f64,
-    pub(super) ra: f64,
-    pub(super) rb: f64,
-    pub(super) xa: Vec3,
-    pub(super) va: Vec3,
-    pub(super) vb: Vec3,
-    pub(super) wa: Vec3,
-    pub(super) wb: Vec3,
-    pub(super) kn: f64,
-    pub(super) gn: f64,
+struct Touching {
+    d: Vec3,
+    d2: f64,
+    ra: f64,
+    rb: f64,
+    xa: Vec3,
+    va: Vec3,
+    vb: Vec3,
+    wa: Vec3,
+    wb: Vec3,
+    kn: f64,
+    gn: f64,
 }
 
 impl Touching {
@@ -441,7 +455,7 @@ impl Touching {
     /// δ/2), the relative velocity v_rel = v_P + ω_P × (c − x_P) − v_I − ω_I × (c − x_I) gives
     /// v_n = v_rel·n and f_n = k δ − γ v_n.
     #[inline(always)]
-    pub(super) fn frictional(&self) -> Contact {
+    fn frictional(&self) -> Contact {
         let Touching { d, d2, ra, rb, xa, va, vb, wa, wb, kn, gn } = *self;
         let rs = ra + rb;
         // 1/|d| = |d| · 1/|d|²: the square root and the division run side by side
@@ -468,10 +482,10 @@ impl Touching {
 }
 
 /// A touching pair's contact ([`Touching::frictional`]), waiting for its tangential force.
-pub(super) struct Contact {
-    pub(super) kin: friction::Kinematics,
+struct Contact {
+    kin: friction::Kinematics,
     /// Normal force f_n (N, positive = repulsive).
-    pub(super) f_n: f64,
+    f_n: f64,
     d: Vec3,
     inv_dist: f64,
     xa: Vec3,
@@ -483,7 +497,7 @@ impl Contact {
     /// With the tangential force F_t and the contact torque τ_c on P: the force F = f_n n + F_t
     /// on P (−F on I) and the torques τ_c + (c − x_P) × F on P and −τ_c + (x_I − c) × F on I.
     #[inline(always)]
-    pub(super) fn forces(&self, ft: Vec3, tau_c: Vec3) -> (Vec3, [Vec3; 2]) {
+    fn forces(&self, ft: Vec3, tau_c: Vec3) -> (Vec3, [Vec3; 2]) {
         let Contact { d, inv_dist, xa, xb, cp, .. } = self;
         let f = d * (self.f_n * inv_dist) + ft;
         (f, [tau_c + (cp - xa).cross(&f), -tau_c + (xb - cp).cross(&f)])

@@ -64,6 +64,31 @@ struct Columns {
 }
 
 impl Columns {
+    /// Pair `j`'s inputs: its geometry and normal law, its sliding law, its spring.
+    #[inline(always)]
+    fn get(&self, j: usize) -> (Touching, Sliding, Vec3) {
+        let t = Touching {
+            d: self.d.get(j),
+            d2: self.d2[j],
+            ra: self.ra[j],
+            rb: self.rb[j],
+            xa: self.xa.get(j),
+            va: self.va.get(j),
+            vb: self.vb.get(j),
+            wa: self.wa.get(j),
+            wb: self.wb.get(j),
+            kn: self.kn[j],
+            gn: self.gn[j],
+        };
+        let law = Sliding {
+            friction: self.mu[j],
+            friction_static: self.mu_static[j],
+            stiffness: self.kt[j],
+            dissipation: self.gt[j],
+        };
+        (t, law, self.spring.get(j))
+    }
+
     fn new() -> Self {
         Columns {
             d: Col3::ZERO,
@@ -96,30 +121,26 @@ struct Results {
 
 #[cfg(test)]
 impl Columns {
+    /// Set pair `j`'s inputs (as [`Columns::get`] returns them).
+    #[inline(always)]
+    fn set(&mut self, j: usize, t: &Touching, law: &Sliding, spring: Vec3) {
+        self.d.set(j, t.d);
+        (self.d2[j], self.ra[j], self.rb[j], self.kn[j], self.gn[j]) = (t.d2, t.ra, t.rb, t.kn, t.gn);
+        self.xa.set(j, t.xa);
+        self.va.set(j, t.va);
+        self.vb.set(j, t.vb);
+        self.wa.set(j, t.wa);
+        self.wb.set(j, t.wb);
+        (self.mu[j], self.mu_static[j], self.kt[j], self.gt[j]) =
+            (law.friction, law.friction_static, law.stiffness, law.dissipation);
+        self.spring.set(j, spring);
+    }
+
     /// Pair `j` alone, in the first slot.
     fn one(&self, j: usize) -> Columns {
         let mut c = Columns::new();
-        let copy3 = |to: &mut Col3, from: &Col3| to.set(0, from.get(j));
-        copy3(&mut c.d, &self.d);
-        copy3(&mut c.xa, &self.xa);
-        copy3(&mut c.va, &self.va);
-        copy3(&mut c.vb, &self.vb);
-        copy3(&mut c.wa, &self.wa);
-        copy3(&mut c.wb, &self.wb);
-        copy3(&mut c.spring, &self.spring);
-        for (to, from) in [
-            (&mut c.d2, &self.d2),
-            (&mut c.ra, &self.ra),
-            (&mut c.rb, &self.rb),
-            (&mut c.kn, &self.kn),
-            (&mut c.gn, &self.gn),
-            (&mut c.mu, &self.mu),
-            (&mut c.mu_static, &self.mu_static),
-            (&mut c.kt, &self.kt),
-            (&mut c.gt, &self.gt),
-        ] {
-            to[0] = from[j];
-        }
+        let (t, law, spring) = self.get(j);
+        c.set(0, &t, &law, spring);
         c
     }
 }
@@ -134,22 +155,7 @@ impl Results {
 #[inline(always)]
 fn law(c: &Columns, r: &mut Results, n: usize, dt: f64) {
     for j in 0..n.min(CHUNK) {
-        let t = Touching {
-            d: c.d.get(j),
-            d2: c.d2[j],
-            ra: c.ra[j],
-            rb: c.rb[j],
-            xa: c.xa.get(j),
-            va: c.va.get(j),
-            vb: c.vb.get(j),
-            wa: c.wa.get(j),
-            wb: c.wb.get(j),
-            kn: c.kn[j],
-            gn: c.gn[j],
-        };
-        let law =
-            Sliding { friction: c.mu[j], friction_static: c.mu_static[j], stiffness: c.kt[j], dissipation: c.gt[j] };
-        let mut spring = c.spring.get(j);
+        let (t, law, mut spring) = c.get(j);
         // no rolling or torsion: the contact torque τ_c is zero, as in `friction::apply`
         let contact = t.frictional();
         let ft = friction::sliding(&law, &mut spring, &contact.kin, contact.f_n.abs(), dt);
@@ -226,13 +232,9 @@ impl PairCtx<'_> {
                     prefetch(&b.radius[next[1] as usize]);
                 }
                 let (pa, pb) = (pairs[k][0] as usize, pairs[k][1] as usize);
-                let mut d = b.pos[pa] - b.pos[pb];
-                if periodic && (image[k] || ctx.wrapped[pa] || ctx.wrapped[pb]) {
-                    ctx.mi.apply(&mut d);
-                }
-                let rs = b.radius[pa] + b.radius[pb];
-                let d2 = d.norm_squared();
-                let touching = !(d2 >= rs * rs || d2 == 0.0);
+                // the minimum image only where it may change d (as in `PairCtx::pairs`)
+                let image = periodic && (image[k] || ctx.wrapped[pa] || ctx.wrapped[pb]);
+                let (d, d2, touching) = ctx.separation(pa, pb, image);
                 // the touching flags are state: a rebuild carries springs by them
                 touch[k] = touching;
                 list[n] = k as u32;
@@ -301,18 +303,26 @@ mod tests {
         for j in 0..CHUNK {
             let (ra, rb) = (0.005 * (1.0 + 0.1 * (j % 3) as f64), 0.005);
             let d = v3(1.0).normalize() * ((ra + rb) * (1.0 - 0.02 * (j as f64 + 0.5) / CHUNK as f64));
-            c.d.set(j, d);
-            c.d2[j] = d.norm_squared();
-            (c.ra[j], c.rb[j]) = (ra, rb);
-            c.xa.set(j, v3(0.1));
-            c.va.set(j, v3(0.5));
-            c.vb.set(j, v3(0.5));
-            c.wa.set(j, v3(50.0));
-            c.wb.set(j, v3(50.0));
-            (c.kn[j], c.gn[j]) = (2e5, if j % 5 == 0 { 0.0 } else { 0.3 });
-            (c.mu[j], c.mu_static[j]) = (if j % 11 == 0 { 0.0 } else { 0.5 }, 0.5);
-            (c.kt[j], c.gt[j]) = (if j % 7 == 0 { 0.0 } else { 5e4 }, 0.1);
-            c.spring.set(j, v3(2e-5));
+            let t = Touching {
+                d,
+                d2: d.norm_squared(),
+                ra,
+                rb,
+                xa: v3(0.1),
+                va: v3(0.5),
+                vb: v3(0.5),
+                wa: v3(50.0),
+                wb: v3(50.0),
+                kn: 2e5,
+                gn: if j % 5 == 0 { 0.0 } else { 0.3 },
+            };
+            let law = Sliding {
+                friction: if j % 11 == 0 { 0.0 } else { 0.5 },
+                friction_static: 0.5,
+                stiffness: if j % 7 == 0 { 0.0 } else { 5e4 },
+                dissipation: 0.1,
+            };
+            c.set(j, &t, &law, v3(2e-5));
         }
         c
     }
