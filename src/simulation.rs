@@ -267,6 +267,9 @@ pub struct Parallelism {
     /// the pair 32 places on while it computes this one (a scene whose positions are far beyond
     /// a core's cache).
     pub prefetch_from: usize,
+    /// From this many particles the pair kernel of sliding friction fetches, a chunk ahead, the
+    /// particles its pairs reach first and the springs ([`crate::pipeline`]'s `Front`).
+    pub fetch_front_from: usize,
 }
 
 impl Parallelism {
@@ -282,9 +285,10 @@ impl Default for Parallelism {
     /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching the positions took
     /// 5–8 % off settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11
     /// (612) 6 %; prefetching the radii too took another 15–20 % off settle-10⁶'s pair pass and
-    /// would cost settle-64000's 4 %.
+    /// would cost settle-64000's 4 %. Fetching the front took 9–14 % off chute-64000's pair
+    /// pass and cost chute-8000's 10 %.
     fn default() -> Self {
-        Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000 }
+        Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000, fetch_front_from: 32_768 }
     }
 }
 

@@ -175,6 +175,11 @@ fn tangential_history_survives_crossing_the_boundary() {
 /// A few thousand particles settling on a floor in a periodic box (enough for the parallel path),
 /// with friction (rolling too) or without.
 fn settle_scene(friction: bool) -> Simulation {
+    settle_scene_with(friction, friction)
+}
+
+/// [`settle_scene`], with sliding friction alone where `friction` and not `rolling`.
+fn settle_scene_with(friction: bool, rolling: bool) -> Simulation {
     if !friction {
         let mut s = species(SpeciesKind::LinearViscoelastic, 0.0);
         s.contact.dissipation = 3.118e-2;
@@ -183,9 +188,11 @@ fn settle_scene(friction: bool) -> Simulation {
     let mut s = species(SpeciesKind::LinearViscoelasticFriction, 0.3);
     s.contact.stiffness = 1000.0;
     s.contact.dissipation = 3.118e-2;
-    s.contact.rolling_stiffness = 400.0;
-    s.contact.rolling_friction = 0.1;
-    s.contact.rolling_friction_static = 0.1;
+    if rolling {
+        s.contact.rolling_stiffness = 400.0;
+        s.contact.rolling_friction = 0.1;
+        s.contact.rolling_friction_static = 0.1;
+    }
     settle_lattice(17, s, 7, 0.1) // 4913 particles: five force blocks
 }
 
@@ -268,12 +275,14 @@ fn the_memory_reorder_is_the_same_on_one_and_two_threads() {
 
 #[test]
 fn prefetching_changes_no_result() {
-    // the kernel that prefetches (scenes of 200000 particles and more) against the one that
-    // does not, with and without friction, with the cross pairs of five force blocks
-    for friction in [true, false] {
-        let run = |prefetch_from: usize| {
-            let mut sim = settle_scene(friction);
-            sim.parallel.prefetch_from = prefetch_from;
+    // the kernels that prefetch (the positions of pairs ahead from 200000 particles, with
+    // sliding friction the front and the springs from 32768) against those that do not, with
+    // and without friction, with the cross pairs of five force blocks
+    for (friction, rolling) in [(true, true), (true, false), (false, false)] {
+        let run = |from: usize| {
+            let mut sim = settle_scene_with(friction, rolling);
+            sim.parallel.prefetch_from = from;
+            sim.parallel.fetch_front_from = from;
             sim.prepare().unwrap();
             for _ in 0..1500 {
                 sim.step();
@@ -283,7 +292,7 @@ fn prefetching_changes_no_result() {
         let (a, b) = (run(0), run(usize::MAX));
         assert!(a.contact_records().len() > 100, "the scene must have contacts, got {}", a.contact_records().len());
         assert!(!a.contacts.neighbors.cross.is_empty(), "the scene must have cross pairs");
-        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}");
+        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos), "friction {friction}, rolling {rolling}");
         assert_eq!(bits(&a.particles.ang_vel), bits(&b.particles.ang_vel));
         assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
     }

@@ -33,7 +33,14 @@ impl Simulation {
         let c = &mut self.contacts;
         let nb = &c.neighbors;
         let wrapped = &nb.wrapped[..];
-        let ctx = PairCtx { b, laws: Laws::new(&c.pair_table, c.table_species), mi, wrapped, dt: self.time_step };
+        let ctx = PairCtx {
+            b,
+            laws: Laws::new(&c.pair_table, c.table_species),
+            mi,
+            wrapped,
+            dt: self.time_step,
+            fetch_front: n >= self.parallel.fetch_front_from,
+        };
         let whole = Block {
             first: 0,
             force: &mut *force,
@@ -247,14 +254,34 @@ const PREFETCH_AHEAD: usize = 32;
 /// Ask for the cache line holding `x` without waiting for it.
 #[inline(always)]
 fn prefetch<T>(x: &T) {
+    prefetch_at((x as *const T).cast());
+}
+
+/// Ask for every cache line of `s` (lines of 64 bytes) without waiting for them.
+#[inline(always)]
+fn prefetch_lines<T>(s: &[T]) {
+    let (p, bytes) = (s.as_ptr().cast::<u8>(), std::mem::size_of_val(s));
+    if bytes == 0 {
+        return;
+    }
+    for at in (0..bytes).step_by(64) {
+        prefetch_at(p.wrapping_add(at));
+    }
+    // the line of the last byte, which a step of 64 from an unaligned start passes over
+    prefetch_at(p.wrapping_add(bytes - 1));
+}
+
+/// Ask for the cache line holding the byte at `p`.
+#[inline(always)]
+fn prefetch_at(p: *const u8) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch is a hint that reads nothing into the program and cannot fault (here
-    // for the address of a live reference); SSE, which it needs, is part of every x86-64 CPU.
+    // SAFETY: a prefetch is a hint that reads nothing into the program and cannot fault, at
+    // any address; SSE, which it needs, is part of every x86-64 CPU.
     unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((x as *const T).cast::<i8>())
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast::<i8>())
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
+    let _ = p;
 }
 
 /// Read-only inputs of the pair kernel.
@@ -266,6 +293,9 @@ struct PairCtx<'a> {
     /// Per particle, moved by a periodic boundary since the build: its pairs may need an image.
     wrapped: &'a [bool],
     dt: f64,
+    /// With sliding friction alone, fetch the particles the pairs reach first, and the springs,
+    /// a chunk ahead ([`crate::simulation::Parallelism::fetch_front_from`]).
+    fetch_front: bool,
 }
 
 impl PairCtx<'_> {
@@ -274,7 +304,8 @@ impl PairCtx<'_> {
     /// force and touching flag (and torques, with friction) go into `out` with `RECORD`, or
     /// where I is not among them (a cross pair, possible with `CROSS`); with friction the
     /// touching flags always, and the springs in place; the sums as [`Sums`] adds them. Sliding
-    /// friction alone goes to [`PairCtx::sliding_pairs`], the same in lanes. With `AHEAD` the
+    /// friction alone goes to [`PairCtx::sliding_pairs`], the same in lanes (which fetches
+    /// ahead in its own way, with [`PairCtx::fetch_front`]). With `AHEAD` the
     /// position and radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into
     /// the cache meanwhile: every candidate reads both, most do not touch and read nothing else.
     #[inline]
@@ -299,8 +330,7 @@ impl PairCtx<'_> {
             match H::sliding_only(out.hist) {
                 Ok(hist) => {
                     let out = PairOut { force: out.force, touch: out.touch, hist, torque: out.torque };
-                    return self
-                        .sliding_pairs::<PERIODIC, RECORD, CROSS, AHEAD>(pairs, image, out, force, torque, first);
+                    return self.sliding_pairs::<PERIODIC, RECORD, CROSS>(pairs, image, out, force, torque, first);
                 }
                 Err(hist) => PairOut { hist, ..out },
             }

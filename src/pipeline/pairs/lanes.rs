@@ -13,10 +13,14 @@
 //!    instruction with AVX-512, 4 with AVX2 (chosen at run time, [`law_fn`]), 2 otherwise.
 //!    Each pair sees the same operations in the same order as alone: the same bits;
 //! 4. the forces and torques added in pair order ([`Sums`]), as [`PairCtx::pairs`] does.
+//!
+//! In a scene beyond the caches, the particles the pairs reach first and the springs are
+//! fetched a chunk ahead ([`Front`]).
 
-use super::{PREFETCH_AHEAD, PairCtx, PairOut, Sums, Touching, prefetch};
+use super::{PairCtx, PairOut, Sums, Touching, prefetch_lines};
 use crate::contact::friction::{self, Sliding, Springs};
 use crate::math::Vec3;
+use crate::pipeline::shared::Bodies;
 
 /// Candidate pairs a chunk: its columns (~35 KB) stay in the first-level cache (64 was 5–10 %
 /// slower on chute-64000, 256 20–35 %).
@@ -197,11 +201,58 @@ fn law_fn() -> fn(&Columns, &mut Results, usize, f64) {
     law
 }
 
+/// The front of a run of pairs in memory. The pairs come sorted by P, and a P's partners I lie
+/// up to a layer of cells on in the cell order ([`crate::neighbor::cell_order`]): the
+/// particles the run reaches for the first time are those past the largest I so far, a front
+/// that moves through memory ahead of P and at its pace. Every other particle a pair reads was
+/// read a moment before (as the I of an earlier pair), and the springs are read in order, once.
+/// A scene whose particles are far beyond a core's cache waits on the front and on the springs;
+/// fetched a chunk ahead, they come while the chunk before computes. Measured on one core
+/// (chute-64000, 66000 particles): the pair pass 9–14 % faster; in a scene that fits in the
+/// caches (chute-8000) the fetches cost 10 %.
+struct Front {
+    /// The particles before this one are fetched, or were read (and are in the cache).
+    to: usize,
+}
+
+impl Front {
+    /// Ask for the cache lines the pairs `next` read first: the particle arrays' entries of
+    /// the particles past the front, up to their largest I (the forces and torques held from
+    /// particle `first` on), and the pairs' `springs`.
+    #[inline(always)]
+    fn fetch(
+        &mut self,
+        next: &[[u32; 2]],
+        springs: &[Vec3],
+        b: &Bodies,
+        force: &[Vec3],
+        torque: &[Vec3],
+        first: usize,
+    ) {
+        prefetch_lines(springs);
+        let Some(hi) = next.iter().map(|p| p[1] as usize + 1).max() else { return };
+        if hi <= self.to {
+            return;
+        }
+        let lo = self.to.max(next[0][0] as usize);
+        self.to = hi;
+        for s in [b.pos, b.vel, b.ang_vel] {
+            prefetch_lines(s.get(lo..hi).unwrap_or_default());
+        }
+        prefetch_lines(b.radius.get(lo..hi).unwrap_or_default());
+        prefetch_lines(b.species.get(lo..hi).unwrap_or_default());
+        let (lo, hi) = (lo.saturating_sub(first), hi.saturating_sub(first));
+        for s in [force, torque] {
+            prefetch_lines(s.get(lo..hi.min(s.len())).unwrap_or_default());
+        }
+    }
+}
+
 impl PairCtx<'_> {
     /// [`PairCtx::pairs`] with sliding friction (springs `out.hist` a [`Vec3`] a pair), chunk by
     /// chunk in lanes: the same results, the same bits.
     #[inline]
-    pub(super) fn sliding_pairs<const PERIODIC: bool, const RECORD: bool, const CROSS: bool, const AHEAD: bool>(
+    pub(super) fn sliding_pairs<const PERIODIC: bool, const RECORD: bool, const CROSS: bool>(
         &self,
         pairs: &[[u32; 2]],
         image: &[bool],
@@ -223,14 +274,15 @@ impl PairCtx<'_> {
         // the chunk's touching pairs, in order, and the others
         let (mut list, mut apart) = ([0u32; CHUNK], [0u32; CHUNK]);
         let mut sums = Sums::new();
+        let mut front = Front { to: 0 };
         for start in (0..m).step_by(CHUNK) {
+            if ctx.fetch_front {
+                let next = (start + CHUNK).min(m)..(start + 2 * CHUNK).min(m);
+                front.fetch(&pairs[next.clone()], &hist[next], &b, force, torque, first);
+            }
             // 1. which touch: every candidate writes its slot, only a touching one keeps it
             let (mut n, mut n_apart) = (0, 0);
             for k in start..(start + CHUNK).min(m) {
-                if AHEAD && let Some(next) = pairs.get(k + PREFETCH_AHEAD) {
-                    prefetch(&b.pos[next[1] as usize]);
-                    prefetch(&b.radius[next[1] as usize]);
-                }
                 let (pa, pb) = (pairs[k][0] as usize, pairs[k][1] as usize);
                 // the minimum image only where it may change d (as in `PairCtx::pairs`)
                 let image = periodic && (image[k] || ctx.wrapped[pa] || ctx.wrapped[pb]);
