@@ -285,10 +285,10 @@ impl Default for Parallelism {
     /// particles (6600 pairs) and win from 8000 (11400 pairs). Prefetching the positions took
     /// 5–8 % off settle-10⁶'s steps, changed nothing at 64000 and 262144 particles, and cost T11
     /// (612) 6 %; prefetching the radii too took another 15–20 % off settle-10⁶'s pair pass and
-    /// would cost settle-64000's 4 %. Fetching the front took 9–14 % off chute-64000's pair
-    /// pass and cost chute-8000's 10 %.
+    /// would cost settle-64000's 4 %. Fetching the front took 8–12 % off chute-64000's pair
+    /// pass (66000 particles) and cost chute-24000's 1–7 % and chute-8000's 10 %.
     fn default() -> Self {
-        Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000, fetch_front_from: 32_768 }
+        Parallelism { min_pairs: 16_384, min_particles: 6144, prefetch_from: 200_000, fetch_front_from: 40_000 }
     }
 }
 

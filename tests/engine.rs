@@ -276,7 +276,7 @@ fn the_memory_reorder_is_the_same_on_one_and_two_threads() {
 #[test]
 fn prefetching_changes_no_result() {
     // the kernels that prefetch (the positions of pairs ahead from 200000 particles, with
-    // sliding friction the front and the springs from 32768) against those that do not, with
+    // sliding friction the front and the springs from 40000) against those that do not, with
     // and without friction, with the cross pairs of five force blocks
     for (friction, rolling) in [(true, true), (true, false), (false, false)] {
         let run = |from: usize| {

@@ -260,15 +260,14 @@ fn prefetch<T>(x: &T) {
 /// Ask for every cache line of `s` (lines of 64 bytes) without waiting for them.
 #[inline(always)]
 fn prefetch_lines<T>(s: &[T]) {
-    let (p, bytes) = (s.as_ptr().cast::<u8>(), std::mem::size_of_val(s));
-    if bytes == 0 {
-        return;
+    let p = s.as_ptr().cast::<u8>();
+    // from the start of the first byte's line, a line at a time
+    let mut at = p.wrapping_sub(p as usize % 64);
+    let end = p.wrapping_add(std::mem::size_of_val(s));
+    while at < end {
+        prefetch_at(at);
+        at = at.wrapping_add(64);
     }
-    for at in (0..bytes).step_by(64) {
-        prefetch_at(p.wrapping_add(at));
-    }
-    // the line of the last byte, which a step of 64 from an unaligned start passes over
-    prefetch_at(p.wrapping_add(bytes - 1));
 }
 
 /// Ask for the cache line holding the byte at `p`.

@@ -207,9 +207,9 @@ fn law_fn() -> fn(&Columns, &mut Results, usize, f64) {
 /// that moves through memory ahead of P and at its pace. Every other particle a pair reads was
 /// read a moment before (as the I of an earlier pair), and the springs are read in order, once.
 /// A scene whose particles are far beyond a core's cache waits on the front and on the springs;
-/// fetched a chunk ahead, they come while the chunk before computes. Measured on one core
-/// (chute-64000, 66000 particles): the pair pass 9–14 % faster; in a scene that fits in the
-/// caches (chute-8000) the fetches cost 10 %.
+/// fetched a chunk ahead, they come while the chunk before computes (from
+/// [`crate::simulation::Parallelism::fetch_front_from`] particles on: in a scene that fits in
+/// the caches the fetches only cost).
 struct Front {
     /// The particles before this one are fetched, or were read (and are in the cache).
     to: usize,
