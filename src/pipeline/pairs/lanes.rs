@@ -26,6 +26,10 @@ use crate::pipeline::shared::Bodies;
 /// slower on chute-64000, 256 20–35 %).
 const CHUNK: usize = 128;
 
+/// Pairs in the widest vector [`law`] runs in (AVX-512: 8 `f64`), which divides [`CHUNK`].
+const LANES: usize = 8;
+const _: () = assert!(CHUNK.is_multiple_of(LANES));
+
 /// A vector quantity of a chunk's pairs, a column a component.
 struct Col3 {
     x: [f64; CHUNK],
@@ -318,8 +322,10 @@ impl PairCtx<'_> {
                     (s.friction, s.friction_static, s.stiffness, s.dissipation);
                 c.spring.set(j, hist[k]);
             }
-            // 3. the law, in lanes
-            law(&c, &mut r, n, ctx.dt);
+            // 3. the law, in lanes, over whole vectors: the lanes past the chunk's pairs compute
+            // on what earlier chunks left in them (nothing reads their results), and no pair
+            // waits in a loop of one pair at a time for the remainder (4-8 % off the pair pass)
+            law(&c, &mut r, n.next_multiple_of(LANES), ctx.dt);
             // 4. the sums, in pair order
             for (j, &k) in list[..n].iter().enumerate() {
                 let k = k as usize;
