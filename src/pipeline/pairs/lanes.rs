@@ -213,7 +213,9 @@ fn law_fn() -> fn(&Columns, &mut Results, usize, f64) {
 /// A scene whose particles are far beyond a core's cache waits on the front and on the springs;
 /// fetched a chunk ahead, they come while the chunk before computes (from
 /// [`crate::simulation::Parallelism::fetch_front_from`] particles on: in a scene that fits in
-/// the caches the fetches only cost).
+/// the caches the fetches only cost). The scalar kernels do without: settle-64000's pair pass
+/// (frictionless, dilute: most particles of the front touch nothing) was a third slower with
+/// it, that of chute-64000 with rolling friction 0–3 %.
 struct Front {
     /// The particles before this one are fetched, or were read (and are in the cache).
     to: usize,
@@ -326,8 +328,8 @@ impl PairCtx<'_> {
             // waits in a loop of one pair at a time for the remainder (4-8 % off the pair pass)
             law(&c, &mut r, n.next_multiple_of(LANES), ctx.dt);
             // 4. the sums, in pair order, through memory: the same additions in the same order
-            // as `Sums` carrying P's in registers, without its branch on a new P, which guesses
-            // wrong about as often as P changes (4-5 % off the pair pass)
+            // as `Sums` carrying P's in registers, without its branch on a new P (4-5 % off the
+            // pair pass; the scalar kernel's sums through memory gained nothing on settle-64000)
             for (j, &k) in list[..n].iter().enumerate() {
                 let k = k as usize;
                 let f = r.force.get(j);
