@@ -77,7 +77,19 @@ impl<'a> Laws<'a> {
     /// The law between species a and b.
     #[inline(always)]
     pub(super) fn get(&self, a: u32, b: usize) -> &'a ContactParams {
-        &self.table[a as usize * self.ns + b]
+        &self.table[self.index(a, b)]
+    }
+
+    /// Where the law between species a and b is in the table.
+    #[inline(always)]
+    pub(super) fn index(&self, a: u32, b: usize) -> usize {
+        a as usize * self.ns + b
+    }
+
+    /// The law at `index` in the table ([`Laws::index`]).
+    #[inline(always)]
+    pub(super) fn at(&self, index: usize) -> &'a ContactParams {
+        &self.table[index]
     }
 
     /// Normal stiffness and dissipation between species a and b for a collision of harmonic

@@ -7,7 +7,8 @@
 //!
 //! 1. which touch: d = x_P − x_I (nearest image) and |d|² of each, the touching ones listed in
 //!    order and the others apart (whose springs are reset), with no branch on it;
-//! 2. their inputs gathered into columns ([`Columns`]);
+//! 2. their inputs gathered into columns ([`Columns`]; the law's six numbers only where the
+//!    chunk's pairs have more than one law, [`Columns::hold_one_law`]);
 //! 3. the law ([`Touching::frictional`] with [`friction::sliding`], written without branches)
 //!    down the columns, a loop the compiler turns into vector instructions: 8 pairs an
 //!    instruction with AVX-512, 4 with AVX2 (chosen at run time, [`law_fn`]), 2 otherwise.
@@ -20,7 +21,7 @@
 use super::{PairCtx, PairOut, Touching, prefetch_lines};
 use crate::contact::friction::{self, Sliding, Springs};
 use crate::math::Vec3;
-use crate::pipeline::shared::Bodies;
+use crate::pipeline::shared::{Bodies, Laws};
 
 /// Candidate pairs a chunk: its columns (~35 KB) stay in the first-level cache (64 was 5–10 %
 /// slower on chute-64000, 256 20–35 %).
@@ -69,9 +70,35 @@ struct Columns {
     kt: [f64; CHUNK],
     gt: [f64; CHUNK],
     spring: Col3,
+    /// The law (its index in the table) every slot's kn, gn, mu, mu_static, kt and gt hold.
+    law: Option<usize>,
 }
 
 impl Columns {
+    /// If the pairs of species pairs `species` (in slot order) have one law, not of constant
+    /// restitution (k and γ then depend on the species alone), put it into every slot's kn, gn,
+    /// mu, mu_static, kt and gt where they do not hold it yet, and say so: the gather then
+    /// leaves them alone. Else say not: the gather writes each pair's law over the slots.
+    fn hold_one_law(&mut self, laws: &Laws, mut species: impl Iterator<Item = (u32, u32)>) -> bool {
+        let index = |(a, b): (u32, u32)| laws.index(a, b as usize);
+        let Some(l) = species.next().map(index) else { return true };
+        if laws.at(l).constant_restitution || !species.all(|s| index(s) == l) {
+            self.law = None;
+            return false;
+        }
+        if self.law != Some(l) {
+            let (law, s) = (laws.at(l), laws.at(l).sliding_law());
+            self.kn.fill(law.stiffness);
+            self.gn.fill(law.dissipation);
+            self.mu.fill(s.friction);
+            self.mu_static.fill(s.friction_static);
+            self.kt.fill(s.stiffness);
+            self.gt.fill(s.dissipation);
+            self.law = Some(l);
+        }
+        true
+    }
+
     /// Pair `j`'s inputs: its geometry and normal law, its sliding law, its spring.
     #[inline(always)]
     fn get(&self, j: usize) -> (Touching, Sliding, Vec3) {
@@ -115,6 +142,7 @@ impl Columns {
             kt: [0.0; CHUNK],
             gt: [0.0; CHUNK],
             spring: Col3::ZERO,
+            law: None,
         }
     }
 }
@@ -307,7 +335,15 @@ impl PairCtx<'_> {
                     hist[k as usize] = Vec3::zeros();
                 }
             }
-            // 2. the inputs of the touching pairs, gathered
+            // 2. the inputs of the touching pairs, gathered; their laws only where they have
+            // more than one (a chunk's pairs mostly share one species pair)
+            let per_pair = !c.hold_one_law(
+                &ctx.laws,
+                list[..n].iter().map(|&k| {
+                    let [pa, pb] = pairs[k as usize];
+                    (b.species[pa as usize], b.species[pb as usize])
+                }),
+            );
             for (j, &k) in list[..n].iter().enumerate() {
                 let k = k as usize;
                 let (pa, pb) = (pairs[k][0] as usize, pairs[k][1] as usize);
@@ -317,10 +353,12 @@ impl PairCtx<'_> {
                 c.vb.set(j, b.vel[pb]);
                 c.wa.set(j, b.ang_vel[pa]);
                 c.wb.set(j, b.ang_vel[pb]);
-                (c.kn[j], c.gn[j]) = ctx.normal_law(pa, pb);
-                let s = ctx.laws.get(b.species[pa], b.species[pb] as usize).sliding_law();
-                (c.mu[j], c.mu_static[j], c.kt[j], c.gt[j]) =
-                    (s.friction, s.friction_static, s.stiffness, s.dissipation);
+                if per_pair {
+                    (c.kn[j], c.gn[j]) = ctx.normal_law(pa, pb);
+                    let s = ctx.laws.get(b.species[pa], b.species[pb] as usize).sliding_law();
+                    (c.mu[j], c.mu_static[j], c.kt[j], c.gt[j]) =
+                        (s.friction, s.friction_static, s.stiffness, s.dissipation);
+                }
                 c.spring.set(j, hist[k]);
             }
             // 3. the law, in lanes, over whole vectors: the lanes past the chunk's pairs compute
@@ -390,6 +428,31 @@ mod tests {
             c.set(j, &t, &law, v3(2e-5));
         }
         c
+    }
+
+    #[test]
+    fn one_law_is_held_only_where_every_pair_has_it() {
+        use crate::species::{ContactParams, SpeciesKind};
+        // two species: 0-0 and 1-1 of their own, the mixed pairs of constant restitution
+        let law = |k: f64, constant_restitution: bool| ContactParams {
+            stiffness: k,
+            dissipation: 0.1 * k,
+            sliding_friction: 0.5,
+            sliding_stiffness: 0.4 * k,
+            constant_restitution,
+            ..ContactParams::new(SpeciesKind::LinearViscoelasticSlidingFriction)
+        };
+        let table = [law(1.0, false), law(2.0, true), law(2.0, true), law(3.0, false)];
+        let laws = Laws::new(&table, 2);
+        let mut c = Columns::new();
+        assert!(c.hold_one_law(&laws, [(1, 1); 5].into_iter()));
+        assert!(c.kn == [3.0; CHUNK] && c.kt == [table[3].sliding_stiffness; CHUNK] && c.mu == [0.5; CHUNK]);
+        // no pairs: the columns stay as they are
+        assert!(c.hold_one_law(&laws, std::iter::empty()) && c.law == Some(3));
+        // two laws, or one of constant restitution (k and γ then depend on the masses)
+        assert!(!c.hold_one_law(&laws, [(0, 0), (0, 0), (1, 1)].into_iter()) && c.law.is_none());
+        assert!(!c.hold_one_law(&laws, [(0, 1); 3].into_iter()) && c.law.is_none());
+        assert!(c.hold_one_law(&laws, [(0, 0); 2].into_iter()) && c.kn == [1.0; CHUNK] && c.gn == [0.1; CHUNK]);
     }
 
     #[test]
