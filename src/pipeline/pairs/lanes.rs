@@ -312,6 +312,12 @@ impl PairCtx<'_> {
             if ctx.fetch_front {
                 let next = (start + CHUNK).min(m)..(start + 2 * CHUNK).min(m);
                 front.fetch(&pairs[next.clone()], &hist[next], &b, force, torque, first);
+                // the pairs, touching flags and image flags a chunk further on: the hardware's
+                // own fetching of these streams lags (1-3 % off the pair pass at chute-64000)
+                let after = (start + 2 * CHUNK).min(m)..(start + 3 * CHUNK).min(m);
+                prefetch_lines(&pairs[after.clone()]);
+                prefetch_lines(&touch[after.clone()]);
+                prefetch_lines(image.get(after).unwrap_or_default());
             }
             // 1. which touch: every candidate writes its slot, only a touching one keeps it
             let (mut n, mut n_apart) = (0, 0);
