@@ -118,6 +118,27 @@ fn chute_minimal_model_equals_the_full_model() {
     assert!(m.identical && m.max_position_difference == 0.0, "{m:?}");
 }
 
+#[test]
+fn chute_lists_that_age_by_the_flow_beyond_its_common_drift_miss_no_contact() {
+    // the flow carries its particles along together: the lists are checked against each
+    // particle's displacement beyond the common drift, and last longer. Every number is that of
+    // a skin ten times thinner, rebuilt far more often
+    let start = developed(500, 16000);
+    let run = |skin: f64| {
+        let mut s = start.clone();
+        s.contacts.neighbors.skin = skin;
+        s.contacts.skin_auto = false;
+        let builds = s.contacts.neighbors.builds;
+        let s = common::run_on_threads(s, 1, 1500);
+        let built = s.contacts.neighbors.builds - builds;
+        (s, built)
+    };
+    let ((a, a_builds), (b, b_builds)) = (run(2e-4), run(2e-5));
+    assert!(a_builds >= 5 && b_builds > 4 * a_builds, "{a_builds} and {b_builds} builds");
+    assert!(common::state_by_id(&a) == common::state_by_id(&b), "positions, velocities or angular velocities differ");
+    assert!(springs(&a) == springs(&b), "the tangential springs differ");
+}
+
 /// The value after `key` in `text` (`final kinetic energy 1.2e-3 J`), parsed.
 fn number_after(text: &str, key: &str) -> f64 {
     text.split(key)
