@@ -714,7 +714,10 @@ impl NeighborList {
         let wrapped = |i: usize| self.wrapped.get(i).copied().unwrap_or(true);
         let disp = |i: usize| displacement(&p.pos[i], &self.pos_at_build[i], wrapped(i), mi);
         let d2 = |i: usize| disp(i).norm_squared();
-        if self.uniform && self.common_drift {
+        if self.uniform {
+            if !self.common_drift {
+                return largest(p.len(), self.parallel, d2);
+            }
             // a drift common to every particle moves no pair closer: the list stays valid
             // while |Δx_i − U| ≤ h for one U. U halfway between the smallest and the largest
             // displacement on each axis (in a chute's flow about half the largest), or 0 (the
@@ -725,9 +728,6 @@ impl NeighborList {
             let u = (spread.lo + spread.hi) * 0.5;
             let shifted = largest(n, self.parallel, |i| (disp(i) - u).norm_squared());
             return if shifted < spread.d2max { shifted } else { spread.d2max };
-        }
-        if self.uniform {
-            return largest(p.len(), self.parallel, d2);
         }
         // each particle's displacement beyond the smallest allowance's share of its own,
         // |Δx_i| − (h_i − h_min): the list is stale once one exceeds h_min, and a drift of s per
