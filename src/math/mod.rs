@@ -4,6 +4,7 @@
 pub mod format;
 pub mod quat;
 pub mod rng;
+pub mod wide;
 
 /// A 3-vector of f64 (SI units wherever it is used).
 pub type Vec3 = nalgebra::Vector3<f64>;

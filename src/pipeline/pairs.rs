@@ -9,6 +9,7 @@ use crate::boundary::MinImage;
 use crate::contact::friction::Springs;
 use crate::contact::{friction, normal};
 use crate::math::Vec3;
+use crate::math::wide::widest;
 use crate::parallel;
 use crate::simulation::Simulation;
 
@@ -59,19 +60,25 @@ impl Simulation {
         let store = RECORD || !nb.cross.is_empty();
         // a scene too large for the caches waits on its partners' positions: fetch them ahead
         let ahead = n >= self.parallel.prefetch_from;
-        let own = |b: Block<H>| match (store, ahead) {
-            (true, false) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, false>(
-                b.pairs, b.image, b.out, b.force, b.torque, b.first,
-            ),
-            (true, true) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, true>(
-                b.pairs, b.image, b.out, b.force, b.torque, b.first,
-            ),
-            (false, false) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, false>(
-                b.pairs, b.image, b.out, b.force, b.torque, b.first,
-            ),
-            (false, true) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, true>(
-                b.pairs, b.image, b.out, b.force, b.torque, b.first,
-            ),
+        // compiled for the widest vector instructions of this processor (the same bits)
+        let own = |b: Block<H>| {
+            widest(
+                #[inline(always)]
+                || match (store, ahead) {
+                    (true, false) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, false>(
+                        b.pairs, b.image, b.out, b.force, b.torque, b.first,
+                    ),
+                    (true, true) => ctx.pairs::<H, FRICTION, PERIODIC, RECORD, true, true>(
+                        b.pairs, b.image, b.out, b.force, b.torque, b.first,
+                    ),
+                    (false, false) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, false>(
+                        b.pairs, b.image, b.out, b.force, b.torque, b.first,
+                    ),
+                    (false, true) => ctx.pairs::<H, FRICTION, PERIODIC, false, false, true>(
+                        b.pairs, b.image, b.out, b.force, b.torque, b.first,
+                    ),
+                },
+            )
         };
         whole.for_each(0..blocks, &nb.block_start, &nb.block_pairs, parallel, &own);
         if nb.cross.is_empty() {
@@ -307,7 +314,7 @@ impl PairCtx<'_> {
     /// ahead in its own way, with [`PairCtx::fetch_front`]). With `AHEAD` the
     /// position and radius of the I of the pair [`PREFETCH_AHEAD`] places on are fetched into
     /// the cache meanwhile: every candidate reads both, most do not touch and read nothing else.
-    #[inline]
+    #[inline(always)]
     fn pairs<
         H: Springs,
         const FRICTION: bool,

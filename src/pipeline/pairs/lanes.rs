@@ -11,7 +11,8 @@
 //!    chunk's pairs have more than one law, [`Columns::hold_one_law`]);
 //! 3. the law ([`Touching::frictional`] with [`friction::sliding`], written without branches)
 //!    down the columns, a loop the compiler turns into vector instructions: 8 pairs an
-//!    instruction with AVX-512, 4 with AVX2 (chosen at run time, [`law_fn`]), 2 otherwise.
+//!    instruction with AVX-512, 4 with AVX2 (chosen at run time: the pair pass runs in
+//!    [`crate::math::wide::widest`]), 2 otherwise.
 //!    Each pair sees the same operations in the same order as alone: the same bits;
 //! 4. the forces and torques added in pair order, as [`PairCtx::pairs`] adds them.
 //!
@@ -203,36 +204,6 @@ fn law(c: &Columns, r: &mut Results, n: usize, dt: f64) {
     }
 }
 
-/// [`law`] in 512-bit vectors.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn law_avx512(c: &Columns, r: &mut Results, n: usize, dt: f64) {
-    law(c, r, n, dt);
-}
-
-/// [`law`] in 256-bit vectors.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn law_avx2(c: &Columns, r: &mut Results, n: usize, dt: f64) {
-    law(c, r, n, dt);
-}
-
-/// The widest [`law`] this processor runs (the bits are the same in all).
-fn law_fn() -> fn(&Columns, &mut Results, usize, f64) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor has AVX-512F, the one feature law_avx512 enables
-            return |c, r, n, dt| unsafe { law_avx512(c, r, n, dt) };
-        }
-        if is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2, the one feature law_avx2 enables
-            return |c, r, n, dt| unsafe { law_avx2(c, r, n, dt) };
-        }
-    }
-    law
-}
-
 /// The front of a run of pairs in memory. The pairs come sorted by P, and a P's partners I lie
 /// up to a layer of cells on in the cell order ([`crate::neighbor::cell_order`]): the
 /// particles the run reaches for the first time are those past the largest I so far, a front
@@ -285,7 +256,7 @@ impl Front {
 impl PairCtx<'_> {
     /// [`PairCtx::pairs`] with sliding friction (springs `out.hist` a [`Vec3`] a pair), chunk by
     /// chunk in lanes: the same results, the same bits.
-    #[inline]
+    #[inline(always)]
     pub(super) fn sliding_pairs<const PERIODIC: bool, const RECORD: bool, const CROSS: bool>(
         &self,
         pairs: &[[u32; 2]],
@@ -302,7 +273,6 @@ impl PairCtx<'_> {
         let image = if periodic { &image[..m] } else { image };
         let (touch, pair_force) = (&mut out.touch[..m], &mut out.force[..m]);
         let (hist, torque_out) = (&mut out.hist[..m], &mut out.torque[..m]);
-        let law = law_fn();
         let mut c = Columns::new();
         let mut r = Results::new();
         // the chunk's touching pairs, in order, and the others
@@ -467,7 +437,10 @@ mod tests {
         for (seed, n) in [(1, CHUNK), (2, 37), (3, 1)] {
             let c = random_columns(seed);
             let mut lanes = Results::new();
-            law_fn()(&c, &mut lanes, n, dt);
+            crate::math::wide::widest(
+                #[inline(always)]
+                || law(&c, &mut lanes, n, dt),
+            );
             for j in 0..n {
                 // one pair at a time: black_box keeps the compiler from doing several at once
                 let mut one = Results::new();
