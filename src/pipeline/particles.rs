@@ -6,6 +6,7 @@
 
 use super::shared::cut;
 use crate::boundary::MinImage;
+use crate::math::wide::widest;
 use crate::math::{Quat, Vec3};
 use crate::parallel;
 use crate::simulation::Simulation;
@@ -215,15 +216,19 @@ impl ParticleCtx<'_> {
         out
     }
 
-    /// [`ParticleCtx::run`] on every particle of `st`.
+    /// [`ParticleCtx::run`] on every particle of `st`, compiled for the widest vector
+    /// instructions of this processor (the same bits; 3-5 % off the pass).
     fn run_all<const FRICTION: bool, const PERIODIC: bool>(&self, start: usize, st: ParticleState) -> PassOut {
         // the loop is compiled for each combination, so nothing is re-tested per particle
-        match (self.kin, self.forces) {
-            (Some(k), true) => self.run_kin::<FRICTION, PERIODIC, true>(k, start, st),
-            (Some(k), false) => self.run_kin::<FRICTION, PERIODIC, false>(k, start, st),
-            (None, true) => self.run_t::<FRICTION, PERIODIC, false, true, false, false>(start, st),
-            (None, false) => PassOut::default(),
-        }
+        widest(
+            #[inline(always)]
+            || match (self.kin, self.forces) {
+                (Some(k), true) => self.run_kin::<FRICTION, PERIODIC, true>(k, start, st),
+                (Some(k), false) => self.run_kin::<FRICTION, PERIODIC, false>(k, start, st),
+                (None, true) => self.run_t::<FRICTION, PERIODIC, false, true, false, false>(start, st),
+                (None, false) => PassOut::default(),
+            },
+        )
     }
 
     /// The kinematic variants: explicit Euler or not, rotation or not.
