@@ -5,13 +5,25 @@
 //! `f64::mul_add` rounds once on every path), so the instructions change how many numbers
 //! they hold and how many registers there are, never a result.
 
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+
+/// [`widest`] runs the baseline (set by [`baseline_only`]).
+static BASELINE_ONLY: AtomicBool = AtomicBool::new(false);
+
+/// From now on every kernel runs in the x86-64 baseline (`true`), or in the widest
+/// instructions again (`false`): a check that both give the same bits, or a way around a
+/// processor whose vector units misbehave.
+pub fn baseline_only(on: bool) {
+    BASELINE_ONLY.store(on, Relaxed);
+}
+
 /// `f()`, compiled for the widest vector instructions this processor has. `f` should be an
 /// `#[inline(always)]` closure, and what it calls inline too: a function that is not inlined
 /// into it is compiled for the baseline.
 #[inline(always)]
 pub fn widest<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    {
+    if !BASELINE_ONLY.load(Relaxed) {
         if is_x86_feature_detected!("avx512f") {
             // SAFETY: the processor has AVX-512F, the one feature `avx512` enables
             return unsafe { avx512(f) };

@@ -76,17 +76,16 @@ struct Columns {
 }
 
 impl Columns {
-    /// If the pairs of species pairs `species` (in slot order) have one law, not of constant
+    /// If the chunk's pairs have one law, `law` (its index in the table), not of constant
     /// restitution (k and γ then depend on the species alone), put it into every slot's kn, gn,
     /// mu, mu_static, kt and gt where they do not hold it yet, and say so: the gather then
-    /// leaves them alone. Else say not: the gather writes each pair's law over the slots.
-    fn hold_one_law(&mut self, laws: &Laws, mut species: impl Iterator<Item = (u32, u32)>) -> bool {
-        let index = |(a, b): (u32, u32)| laws.index(a, b as usize);
-        let Some(l) = species.next().map(index) else { return true };
-        if laws.at(l).constant_restitution || !species.all(|s| index(s) == l) {
+    /// leaves them alone. Else (`None`: several laws) say not: the gather writes each pair's
+    /// law over the slots.
+    fn hold_one_law(&mut self, laws: &Laws, law: Option<usize>) -> bool {
+        let Some(l) = law.filter(|&l| !laws.at(l).constant_restitution) else {
             self.law = None;
             return false;
-        }
+        };
         if self.law != Some(l) {
             let (law, s) = (laws.at(l), laws.at(l).sliding_law());
             self.kn.fill(law.stiffness);
@@ -311,16 +310,15 @@ impl PairCtx<'_> {
                     hist[k as usize] = Vec3::zeros();
                 }
             }
-            // 2. the inputs of the touching pairs, gathered; their laws only where they have
-            // more than one (a chunk's pairs mostly share one species pair)
-            let per_pair = !c.hold_one_law(
-                &ctx.laws,
-                list[..n].iter().map(|&k| {
-                    let [pa, pb] = pairs[k as usize];
-                    (b.species[pa as usize], b.species[pb as usize])
-                }),
-            );
+            // 2. the inputs of the touching pairs, gathered, and whether they share one law
+            let law_of = |k: u32| {
+                let [pa, pb] = pairs[k as usize];
+                ctx.laws.index(b.species[pa as usize], b.species[pb as usize] as usize)
+            };
+            let first_law = list[..n].first().map_or(0, |&k| law_of(k));
+            let mut one_law = true;
             for (j, &k) in list[..n].iter().enumerate() {
+                one_law &= law_of(k) == first_law;
                 let k = k as usize;
                 let (pa, pb) = (pairs[k][0] as usize, pairs[k][1] as usize);
                 (c.ra[j], c.rb[j]) = (b.radius[pa], b.radius[pb]);
@@ -329,13 +327,18 @@ impl PairCtx<'_> {
                 c.vb.set(j, b.vel[pb]);
                 c.wa.set(j, b.ang_vel[pa]);
                 c.wb.set(j, b.ang_vel[pb]);
-                if per_pair {
+                c.spring.set(j, hist[k]);
+            }
+            // their laws: held in the columns once where they share one (a chunk's pairs mostly
+            // share one species pair), else gathered too
+            if n > 0 && !c.hold_one_law(&ctx.laws, one_law.then_some(first_law)) {
+                for (j, &k) in list[..n].iter().enumerate() {
+                    let [pa, pb] = pairs[k as usize].map(|i| i as usize);
                     (c.kn[j], c.gn[j]) = ctx.normal_law(pa, pb);
                     let s = ctx.laws.get(b.species[pa], b.species[pb] as usize).sliding_law();
                     (c.mu[j], c.mu_static[j], c.kt[j], c.gt[j]) =
                         (s.friction, s.friction_static, s.stiffness, s.dissipation);
                 }
-                c.spring.set(j, hist[k]);
             }
             // 3. the law, in lanes, over whole vectors: the lanes past the chunk's pairs compute
             // on what earlier chunks left in them (nothing reads their results), and no pair
@@ -421,14 +424,15 @@ mod tests {
         let table = [law(1.0, false), law(2.0, true), law(2.0, true), law(3.0, false)];
         let laws = Laws::new(&table, 2);
         let mut c = Columns::new();
-        assert!(c.hold_one_law(&laws, [(1, 1); 5].into_iter()));
+        assert!(c.hold_one_law(&laws, Some(laws.index(1, 1))));
         assert!(c.kn == [3.0; CHUNK] && c.kt == [table[3].sliding_stiffness; CHUNK] && c.mu == [0.5; CHUNK]);
-        // no pairs: the columns stay as they are
-        assert!(c.hold_one_law(&laws, std::iter::empty()) && c.law == Some(3));
-        // two laws, or one of constant restitution (k and γ then depend on the masses)
-        assert!(!c.hold_one_law(&laws, [(0, 0), (0, 0), (1, 1)].into_iter()) && c.law.is_none());
-        assert!(!c.hold_one_law(&laws, [(0, 1); 3].into_iter()) && c.law.is_none());
-        assert!(c.hold_one_law(&laws, [(0, 0); 2].into_iter()) && c.kn == [1.0; CHUNK] && c.gn == [0.1; CHUNK]);
+        // several laws, or one of constant restitution (k and γ then depend on the masses)
+        assert!(!c.hold_one_law(&laws, None) && c.law.is_none());
+        assert!(!c.hold_one_law(&laws, Some(laws.index(0, 1))) && c.law.is_none());
+        assert!(c.hold_one_law(&laws, Some(laws.index(0, 0))) && c.kn == [1.0; CHUNK] && c.gn == [0.1; CHUNK]);
+        // the same law again: the columns stay as they are
+        c.kn[0] = -1.0;
+        assert!(c.hold_one_law(&laws, Some(0)) && c.kn[0] == -1.0);
     }
 
     #[test]
