@@ -142,16 +142,9 @@ fn chute_lists_that_age_by_the_flow_beyond_its_common_drift_miss_no_contact() {
 #[test]
 fn chute_ends_in_the_bits_of_the_baseline_instructions() {
     // the pair and particle passes run in AVX-512 or AVX2 where the processor has them
-    // (dem::math::wide); without FMA every path computes the same roundings. On a processor
-    // without either both runs take the baseline
+    // (dem::math::wide); without FMA every path computes the same roundings
     let start = developed(500, 16000);
-    let run = |baseline: bool| {
-        dem::math::wide::baseline_only(baseline);
-        let s = common::run_on_threads(start.clone(), 1, 1000);
-        dem::math::wide::baseline_only(false);
-        s
-    };
-    let (wide, baseline) = (run(false), run(true));
+    let (wide, baseline) = common::wide_and_baseline(|| common::run_on_threads(start.clone(), 1, 1000));
     assert!(contacts_per_particle(&wide) > 1.0);
     assert!(
         common::state_by_id(&wide) == common::state_by_id(&baseline),

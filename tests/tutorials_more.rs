@@ -131,20 +131,16 @@ fn t11_flows_through_the_neck_after_the_wall_moves() {
 #[test]
 fn t11_ends_in_the_bits_of_the_baseline_instructions() {
     // frictionless pairs and the particle pass in AVX-512 or AVX2 where the processor has them
-    // (dem::math::wide), then in the baseline: without FMA every path computes the same
-    // roundings. On a processor without either both runs take the baseline
-    let end = |baseline: bool| {
-        dem::math::wide::baseline_only(baseline);
+    // (dem::math::wide), then in the baseline: without FMA every path computes the same roundings
+    let (wide, baseline) = wide_and_baseline(|| {
         let dir = tempfile::tempdir().unwrap();
         let mut host = load("scripts/tutorial11.rhai", &[], dir.path());
         let sim = host.simulation().clone();
         let mut ctl = RunControl { until: Some(1.5), final_write: false, ..Default::default() };
         run(&sim, &mut dem::io::OutputWriter::disabled(), &mut host.hooks(), &mut ctl).unwrap();
-        dem::math::wide::baseline_only(false);
         let s = sim.borrow();
         (s.steps, state_by_id(&s))
-    };
-    let (wide, baseline) = (end(false), end(true));
+    });
     assert!(wide.0 > 10_000, "{} steps", wide.0);
     assert!(wide == baseline, "positions, velocities or angular velocities differ");
 }

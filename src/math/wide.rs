@@ -11,8 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 static BASELINE_ONLY: AtomicBool = AtomicBool::new(false);
 
 /// From now on every kernel runs in the x86-64 baseline (`true`), or in the widest
-/// instructions again (`false`): a check that both give the same bits, or a way around a
-/// processor whose vector units misbehave.
+/// instructions again (`false`): the tests check with it that both give the same bits.
 pub fn baseline_only(on: bool) {
     BASELINE_ONLY.store(on, Relaxed);
 }

@@ -84,3 +84,14 @@ pub fn run_on_threads(sim: Simulation, threads: usize, steps: u64) -> Simulation
         sim.into_inner()
     })
 }
+
+/// `run()` in the widest vector instructions this processor has, then in the x86-64 baseline
+/// (`dem::math::wide::baseline_only`): the two results, to compare bit for bit. On a processor
+/// without AVX2 or AVX-512 both runs take the baseline.
+pub fn wide_and_baseline<T>(run: impl Fn() -> T) -> (T, T) {
+    let wide = run();
+    dem::math::wide::baseline_only(true);
+    let baseline = run();
+    dem::math::wide::baseline_only(false);
+    (wide, baseline)
+}
