@@ -553,6 +553,13 @@ fn sticky_max(a: f64, b: f64) -> f64 {
     if b > a || b.is_nan() && !a.is_nan() { b } else { a }
 }
 
+/// Print one line of `DEM_MPI_TRACE` to standard error in one write, so that the ranks' lines,
+/// merged by `mpirun`, do not cut into each other (`eprintln!` writes piece by piece).
+fn trace_line(line: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("dem mpi: {line}\n").as_bytes());
+}
+
 /// Whether some rank's `work` exceeds the mean by the factor `limit`.
 fn uneven(work: &[f64], limit: f64) -> bool {
     let mean = work.iter().sum::<f64>() / work.len() as f64;
@@ -646,7 +653,8 @@ pub struct Decomposition {
     /// Particles in the whole scene, and one more than the largest id.
     whole_len: usize,
     id_bound: usize,
-    /// Step of the last cut into bricks, and whether it weighed the particles by their pairs.
+    /// Step of the last cut into bricks, and whether it weighed the particles by their pairs or
+    /// by the ranks' measured times (one that did neither is checked by the estimate until one does).
     cut_step: u64,
     weighed: bool,
     /// Since the last cut: when it was, and the time spent in messages and collectives (waiting
@@ -1052,7 +1060,7 @@ impl Domain for Decomposition {
         // the lists are rebuilt, from what is here where the ghosts still cover
         sim.contacts.neighbors.invalidate();
         if self.trace {
-            eprintln!("dem mpi: step {} rank {}: reordered in place", sim.steps, self.rank);
+            trace_line(format_args!("step {} rank {}: reordered in place", sim.steps, self.rank));
         }
     }
 
@@ -1076,12 +1084,12 @@ impl Domain for Decomposition {
         };
         self.choose_active_ghosts(sim);
         if self.trace {
-            eprintln!(
-                "dem mpi: step {} rank {}: {how} in {:.3} ms",
+            trace_line(format_args!(
+                "step {} rank {}: {how} in {:.3} ms",
                 sim.steps,
                 self.rank,
                 t0.elapsed().as_secs_f64() * 1e3
-            );
+            ));
         }
     }
 
@@ -1304,12 +1312,14 @@ impl Decomposition {
             if self.trace && self.rank == 0 {
                 let how = if timed { "by the ranks' measured time" } else { "by the work estimate" };
                 let cuts = self.bricks.as_ref().map(|b| b.cuts.clone());
-                eprintln!("dem mpi: step {}: bricks cut {how}: {cuts:?}", sim.steps);
+                trace_line(format_args!("step {}: bricks cut {how}: {cuts:?}", sim.steps));
             }
             self.clock = std::time::Instant::now();
             self.waited_ns.store(0, Relaxed);
-            // every rank decides alike
-            self.weighed = self.any(!sim.contacts.neighbors.pairs.is_empty());
+            // every rank decides alike; a cut by the measured times is not checked again by
+            // the estimate, even where the pairs were let go (a memory reorder in this step)
+            let paired = self.any(!sim.contacts.neighbors.pairs.is_empty());
+            self.weighed = timed || paired;
             self.cut_step = sim.steps;
         }
         let bricks = self.bricks.clone().expect("cut above");
@@ -1409,12 +1419,12 @@ impl Decomposition {
         if self.trace {
             let arrived = got.iter().map(|b| Message::sections(b)[0].len() / PARTICLE_WORDS).sum::<usize>();
             let owned_before = self.owned().count();
-            eprintln!(
-                "dem mpi: step {} rank {me}: owned {owned_before} -> {}, arrived {arrived} (owned and ghosts), kept {}",
+            trace_line(format_args!(
+                "step {} rank {me}: owned {owned_before} -> {}, arrived {arrived} (owned and ghosts), kept {}",
                 sim.steps,
                 keep.iter().filter(|(_, g)| !g).count() + records.iter().filter(|(_, g)| !g).count(),
                 keep.len()
-            );
+            ));
         }
         records.sort_unstable_by_key(|(r, _)| r.key());
         // what stays is in storage order, which is key order (a sort of a sorted run is one

@@ -153,10 +153,13 @@ fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
     let env = [("DEM_MPI_TRACE", "1"), ("DEM_MPI_RECUT", "1")];
     let log = ok(mpirun_with(2, &args(&r).iter().map(String::as_str).collect::<Vec<_>>(), &env));
     same_files(&s, &r);
-    for step in [1000, 2000] {
-        let cut = format!("step {step}: bricks cut by the ranks' measured time");
-        assert!(log.contains(&cut), "no re-cut at step {step}: {log}");
-    }
+    // and only there: the cut by the measured times at step 1000, where the reorder had let the
+    // pairs go, is not undone by the work estimate before step 2000
+    let cuts: Vec<&str> = log.lines().filter(|l| l.contains(": bricks cut ")).collect();
+    let timed = |step| format!("dem mpi: step {step}: bricks cut by the ranks' measured time");
+    assert_eq!(cuts.len(), 3, "{log}");
+    assert!(cuts[0].starts_with("dem mpi: step 0: bricks cut by the work estimate"), "{log}");
+    assert!(cuts[1].starts_with(&timed(1000)) && cuts[2].starts_with(&timed(2000)), "{log}");
 }
 
 /// Callbacks that read every particle and change some: the whole scene is gathered for them,
