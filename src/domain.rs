@@ -22,6 +22,8 @@ pub trait Domain: Send + Sync {
     fn rank(&self) -> usize;
     /// Particles in the whole scene.
     fn whole_len(&self) -> usize;
+    /// Ranks on this rank's machine, itself included (they share its last-level cache).
+    fn ranks_here(&self) -> usize;
     /// Whether the next force evaluation must redistribute whatever the lists say (the scene
     /// is not cut into bricks yet).
     fn wants_redistribute(&self) -> bool;
@@ -116,6 +118,13 @@ impl Simulation {
             Some(d) if !d.wants_redistribute() => d.whole_len(),
             _ => self.particles.len(),
         }
+    }
+
+    /// The particles this machine's caches hold for the scene, as the pair kernel's fetch
+    /// thresholds ([`crate::simulation::Parallelism`]) count them: this simulation's, times the
+    /// ranks on its machine (their particles share the last-level cache).
+    pub fn cached_len(&self) -> usize {
+        self.particles.len() * self.domain.0.as_ref().map_or(1, |d| d.ranks_here())
     }
 
     /// Whether `b` holds on any rank (`b` itself in a serial run; collective).

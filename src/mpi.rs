@@ -620,6 +620,8 @@ fn pass_runs(ghost: &[bool]) -> Vec<[u32; 2]> {
 pub struct Decomposition {
     rank: usize,
     size: usize,
+    /// Ranks on this machine ([`Domain::ranks_here`]).
+    ranks_here: usize,
     /// Every rank holds the whole scene (before the first force evaluation).
     whole: bool,
     bricks: Option<Bricks>,
@@ -695,6 +697,7 @@ impl Decomposition {
         let d = Decomposition {
             rank: w.rank() as usize,
             size: w.size() as usize,
+            ranks_here: w.split_shared(w.rank()).size() as usize,
             whole: true,
             bricks: None,
             ghost: vec![false; n],
@@ -943,6 +946,10 @@ impl Domain for Decomposition {
 
     fn whole_len(&self) -> usize {
         self.whole_len
+    }
+
+    fn ranks_here(&self) -> usize {
+        self.ranks_here
     }
 
     fn ghosts(&self) -> &[bool] {

@@ -269,6 +269,9 @@ pub struct Parallelism {
     pub prefetch_from: usize,
     /// From this many particles the pair kernel of sliding friction fetches, a chunk ahead, the
     /// particles its pairs reach first and the springs ([`crate::pipeline`]'s `Front`).
+    /// Both thresholds count a rank's particles times the ranks on its machine
+    /// ([`Simulation::cached_len`]): they share its last-level cache (two ranks of chute-64000,
+    /// ~35000 particles each, ran 5–30 % faster fetching the front, 4 alternating rounds).
     pub fetch_front_from: usize,
 }
 

@@ -26,7 +26,7 @@ impl Simulation {
         mi: &MinImage,
         springs: &mut [H],
     ) {
-        let n = self.particles.len();
+        let (n, cached) = (self.particles.len(), self.cached_len());
         let parallel = rayon::current_num_threads() > 1
             && (self.contacts.neighbors.pairs.len() >= self.parallel.min_pairs || n >= self.parallel.min_particles);
         self.contacts.neighbors.ensure_blocks(n);
@@ -40,7 +40,7 @@ impl Simulation {
             mi,
             wrapped,
             dt: self.time_step,
-            fetch_front: n >= self.parallel.fetch_front_from,
+            fetch_front: cached >= self.parallel.fetch_front_from,
         };
         let whole = Block {
             first: 0,
@@ -59,7 +59,7 @@ impl Simulation {
         // without cross pairs and records, no pair's result is stored
         let store = RECORD || !nb.cross.is_empty();
         // a scene too large for the caches waits on its partners' positions: fetch them ahead
-        let ahead = n >= self.parallel.prefetch_from;
+        let ahead = cached >= self.parallel.prefetch_from;
         // compiled for the widest vector instructions of this processor (the same bits)
         let own = |b: Block<H>| {
             widest(
