@@ -23,7 +23,7 @@
 //! what moves along a cut or deep inside a brick does not count); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
-//! which it did at each rebuild, and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
+//! how many ranks share its machine, which it did at each rebuild, and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
 //! every chance (the first rebuild [`REBALANCE_EVERY`] steps after a cut), however even the
 //! ranks' times (for tests: a re-cut then falls on steps known in advance).
 //!
@@ -722,6 +722,9 @@ impl Decomposition {
             trace: std::env::var_os("DEM_MPI_TRACE").is_some(),
             recut_always: std::env::var_os("DEM_MPI_RECUT").is_some(),
         };
+        if d.trace {
+            trace_line(format_args!("rank {} of {}, {} on this machine", d.rank, d.size, d.ranks_here));
+        }
         sim.domain.0 = Some(Box::new(d));
         Ok(())
     }

@@ -142,6 +142,11 @@ fn memory_reorders_of_a_decomposed_scene_keep_the_serial_files() {
     ok(serial(&args(&s).iter().map(String::as_str).collect::<Vec<_>>()));
     let log = ok(mpirun_with(2, &args(&m).iter().map(String::as_str).collect::<Vec<_>>(), &[("DEM_MPI_TRACE", "1")]));
     same_files(&s, &m);
+    // both ranks know they share one machine (and its caches: the pair kernel's fetch
+    // thresholds count both ranks' particles)
+    for rank in 0..2 {
+        assert!(log.contains(&format!("dem mpi: rank {rank} of 2, 2 on this machine")), "{log}");
+    }
     // at steps 1000 and 2000, each rank sorted what it held where it was: nothing moved
     // between the ranks for it
     let in_place = log.lines().filter(|l| l.contains(": reordered in place")).count();
