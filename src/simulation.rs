@@ -271,8 +271,8 @@ pub struct Parallelism {
     /// particles its pairs reach first and the springs ([`crate::pipeline`]'s `Front`).
     /// Both thresholds count a rank's particles times the ranks on its machine
     /// ([`Simulation::cached_len`]): they share its last-level cache (two ranks of chute-64000,
-    /// ~33000 particles and their ghosts each, ran 3–40 % faster fetching the front, in 7
-    /// alternating rounds).
+    /// ~33000 particles and their ghosts each, ran faster fetching the front in 13 of 14
+    /// alternating rounds on a loaded VM, by up to 40 %).
     pub fetch_front_from: usize,
 }
 
