@@ -5,10 +5,13 @@
 //! speeds, for slower ones (`allowances`, below). Pairs closer than (r_i + h_i) + (r_j + h_j) are kept;
 //! the list stays valid until some particle has moved more than its h_i since the build (then no
 //! pair can have come into contact unseen). Where only the pairs rely on the displacements (no
-//! static wall's candidates, no ghosts of a decomposed scene), what counts is each particle's
-//! displacement beyond a drift U common to all, |Δx_i − U|: a chute's flow carries its particles
-//! along together, and its list lasts about twice as many steps (chute-64000: 17 builds in 1000
-//! steps instead of 30). The grid has cells no smaller than the largest
+//! static wall's candidates), what counts is each particle's displacement beyond a drift U
+//! common to all, |Δx_i − U|: a chute's flow carries its particles along together, and its list
+//! lasts about twice as many steps (chute-64000: 17 builds in 1000 steps instead of 30). U is
+//! the midrange of the displacements where they are measured; between measurements it moves at
+//! the build's midrange velocity v̄, so the bound on the excess grows by max|v_i − v̄| dt a step.
+//! A rank of a decomposed scene sees its own particles only: its U is v̄ τ (τ the time since the
+//! build), v̄ agreed by all ranks. The grid has cells no smaller than the largest
 //! interaction distance 2 max(r + h) ≤ 2 r_max + skin, so every such pair lies in the same or an
 //! adjacent cell (27 cells in 3D; when all particles share one z the grid is one cell thick and
 //! the stencil is the 2D one of 9 cells).
@@ -93,9 +96,10 @@ pub struct NeighborList {
     /// rank of a decomposed scene holds a subset of the particles and cuts it where the whole
     /// scene's blocks are cut, so that its sums run in the whole scene's order.
     pub fixed_blocks: Option<Vec<u32>>,
-    /// Every particle gets the allowance skin/2 (a decomposed scene: a rank's copy of another
-    /// rank's particle must have the allowance its owner checks). A rank checks its own
-    /// particles alone, so no drift common to them is discounted (`common_drift` stays off).
+    /// A rank's list of a decomposed scene: every particle gets the allowance skin/2 (a rank's
+    /// copy of another rank's particle must have the allowance its owner checks), and a rank
+    /// checks its own particles alone, so the common drift it discounts is the one every rank
+    /// agreed on, U = v̄ τ ([`NeighborList::drift_velocity`]), not its own particles' midrange.
     pub uniform_allowances: bool,
     /// `pairs[block_pairs[t]..block_pairs[t + 1]]`: the pairs whose P lies in force block t.
     pub block_pairs: Vec<u32>,
@@ -115,9 +119,19 @@ pub struct NeighborList {
     /// The smallest allowance, and whether every particle has it.
     allow_min: f64,
     uniform: bool,
-    /// Whether only the pairs rely on the particles' displacements (no static wall's list, no
-    /// ghosts sent from them): then a drift common to all particles does not age the list.
+    /// Whether only the pairs rely on the particles' displacements (no static wall's list):
+    /// then a drift common to all particles does not age the list.
     pub(crate) common_drift: bool,
+    /// The velocity v̄ (m/s) a common drift is reckoned by, with `common_drift` and uniform
+    /// allowances: the list stays valid while every |Δx_i − U| ≤ h for a U that moves by v̄ dt
+    /// a step, so the drift bound grows by max|v_i − v̄| dt. Set at the build to the midrange of
+    /// the velocities; on a rank 0 until the ranks agree on one ([`NeighborList::drift_velocity`]).
+    pub(crate) common_velocity: Vec3,
+    /// The time the positions have drifted since the build (s): the sum of the steps of
+    /// [`NeighborList::check_drift`]. A rank's U is v̄ times it.
+    drift_time: f64,
+    /// A rank's ghosts at the build (empty elsewhere): their owners check their displacements.
+    ghosts: Vec<bool>,
     /// Scratch of [`allowances`]: the sampled squared speeds.
     speed_sample: Vec<f64>,
     /// Number of builds so far (diagnostics).
@@ -451,10 +465,21 @@ struct Scan {
     r_max: f64,
     lo: [f64; 3],
     hi: [f64; 3],
+    /// The box of the velocities.
+    v_lo: Vec3,
+    v_hi: Vec3,
 }
 
 impl Scan {
-    const EMPTY: Scan = Scan { amax: 0.0, v2max: 0.0, r_max: 0.0, lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3] };
+    const EMPTY: Scan = Scan {
+        amax: 0.0,
+        v2max: 0.0,
+        r_max: 0.0,
+        lo: [f64::INFINITY; 3],
+        hi: [f64::NEG_INFINITY; 3],
+        v_lo: Vec3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+        v_hi: Vec3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+    };
 
     /// The box widened to hold x.
     fn widen(&mut self, x: &Vec3) {
@@ -470,6 +495,8 @@ impl Scan {
         self.v2max = self.v2max.max(v.norm_squared());
         self.r_max = self.r_max.max(r);
         self.widen(x);
+        self.v_lo = self.v_lo.inf(v);
+        self.v_hi = self.v_hi.sup(v);
     }
 
     fn merge(a: Scan, b: Scan) -> Scan {
@@ -479,8 +506,17 @@ impl Scan {
             r_max: a.r_max.max(b.r_max),
             lo: std::array::from_fn(|k| a.lo[k].min(b.lo[k])),
             hi: std::array::from_fn(|k| a.hi[k].max(b.hi[k])),
+            v_lo: a.v_lo.inf(&b.v_lo),
+            v_hi: a.v_hi.sup(&b.v_hi),
         }
     }
+}
+
+/// The midrange of a box of velocities (m/s), 0 where it is not finite (no particles, or a
+/// speed beyond f64): a common drift velocity that halves the largest departure from it.
+pub(crate) fn midrange(lo: Vec3, hi: Vec3) -> Vec3 {
+    let m = (lo + hi) * 0.5;
+    if m.iter().all(|c| c.is_finite()) { m } else { Vec3::zeros() }
 }
 
 /// The particles' bounding box (lo, hi).
@@ -698,6 +734,12 @@ impl NeighborList {
         self.valid
     }
 
+    /// The velocity the particle pass measures the drift speeds against for
+    /// [`NeighborList::check_drift`]: v̄ where a common drift is discounted, else 0.
+    pub fn drift_velocity(&self) -> Vec3 {
+        if self.common_drift && self.uniform { self.common_velocity } else { Vec3::zeros() }
+    }
+
     /// True if the list must be rebuilt: invalidated, or a particle moved more than its allowance
     /// (beyond the particles' common drift, with `common_drift`).
     pub fn needs_rebuild(&self, p: &Particles, mi: &MinImage) -> bool {
@@ -719,10 +761,18 @@ impl NeighborList {
                 return largest(p.len(), self.parallel, d2);
             }
             // a drift common to every particle moves no pair closer: the list stays valid
-            // while |Δx_i − U| ≤ h for one U. U halfway between the smallest and the largest
-            // displacement on each axis (in a chute's flow about half the largest), or 0 (the
-            // displacements themselves) where that is less
+            // while |Δx_i − U| ≤ h for one U
             let n = p.len();
+            if self.uniform_allowances {
+                // a rank: the U of every rank, over its own particles (a ghost's position may
+                // be stale: only the ghosts some pair reads are kept up to date)
+                let u = self.common_velocity * self.drift_time;
+                let ghost = |i: usize| self.ghosts.get(i).copied().unwrap_or(false);
+                return largest(n, self.parallel, |i| if ghost(i) { 0.0 } else { (disp(i) - u).norm_squared() });
+            }
+            // U halfway between the smallest and the largest displacement on each axis (in a
+            // chute's flow about half the largest), or 0 (the displacements themselves) where
+            // that is less
             let leaf = |r: std::ops::Range<usize>| r.fold(Spread::EMPTY, |s, i| s.add(disp(i)));
             let spread = parallel::ranges(n, PASS_CHUNK, self.parallel, &leaf, &Spread::merge);
             let u = (spread.lo + spread.hi) * 0.5;
@@ -737,14 +787,16 @@ impl NeighborList {
         e * e
     }
 
-    /// After a drift by at most `step` (m) per particle: true if the list must be rebuilt.
-    /// The bound grows by `step` each call (plus a relative 10⁻⁹ for rounding); only when it
-    /// passes the smallest allowance h_min are the displacements measured (as excesses, see
+    /// After a drift of `dt` (s) at velocities within `speed` (m/s) of
+    /// [`NeighborList::drift_velocity`]: true if the list must be rebuilt. The bound grows by
+    /// `speed dt` each call (plus a relative 10⁻⁹ for rounding); only when it passes the
+    /// smallest allowance h_min are the displacements measured (as excesses, see
     /// `max_displacement2`), and then the measurement (if still within h_min) becomes the new
     /// bound. The answer is the same as measuring every step; most steps cost one addition
     /// instead of a pass over the positions.
-    pub fn check_drift(&mut self, step: f64, p: &Particles, mi: &MinImage) -> bool {
-        self.drift += step * (1.0 + 1e-9);
+    pub fn check_drift(&mut self, speed: f64, dt: f64, p: &Particles, mi: &MinImage) -> bool {
+        self.drift_time += dt;
+        self.drift += speed * dt * (1.0 + 1e-9);
         let limit2 = self.displacement_limit2();
         if self.drift * self.drift <= limit2 {
             return false;
@@ -783,6 +835,9 @@ impl NeighborList {
         self.valid = true;
         self.parallel = parallel;
         self.drift = 0.0;
+        self.drift_time = 0.0;
+        self.ghosts.clear();
+        self.ghosts.extend_from_slice(apart);
         // one pass: the positions stored for the displacement check, and what the grid and the
         // allowances need
         let to_f32 = |x: &Vec3| [x.x as f32, x.y as f32, x.z as f32];
@@ -803,6 +858,8 @@ impl NeighborList {
             &Scan::merge,
         );
         self.rounding = scan.amax * f32::EPSILON as f64;
+        // a rank's drift velocity waits for the ranks to agree on one
+        self.common_velocity = if self.uniform_allowances { Vec3::zeros() } else { midrange(scan.v_lo, scan.v_hi) };
         let (allow_min, q_max) = allowances(
             &mut self.allow,
             &mut self.speed_sample,
@@ -1476,6 +1533,78 @@ mod tests {
         assert!(nl.needs_rebuild(&p, &mi));
     }
 
+    /// A flow that carries every particle at 2 m/s along x, sheared (0.03 z m/s) and each
+    /// particle swinging at up to 0.3 m/s about it: the list ages by the displacements beyond
+    /// the common drift, through the bound that grows by max|v_i − v̄| dt and the measurements
+    /// it asks for. Serially v̄ is the build's midrange of the velocities; on a rank it is 0
+    /// until the ranks agree on one, U is v̄ τ, and the rank checks its own particles only (its
+    /// ghosts here keep stale positions, as those no pair reads do). While the list stands, no
+    /// two checked particles have closed in by more than twice the allowance, and every pair
+    /// in contact is a candidate; the absolute displacements would rebuild every 40 steps, the
+    /// bound alone every 300.
+    #[test]
+    fn a_common_drift_velocity_ages_the_list_by_the_flow_beyond_it() {
+        for rank in [false, true] {
+            let mut p = lattice(5, 1.0, 0.5);
+            let mi = MinImage::default();
+            let ghost: Vec<bool> = (0..p.len()).map(|i| rank && i % 4 == 0).collect();
+            let flow = |i: usize, x: &Vec3, t: f64| {
+                Vec3::new(2.0 + 0.03 * x.z + 0.3 * (20.0 * t + 0.7 * i as f64).sin(), 0.0, 0.0)
+            };
+            for i in 0..p.len() {
+                p.vel[i] = flow(i, &p.pos[i], 0.0);
+            }
+            let mut nl = NeighborList::new(0.2);
+            nl.uniform_allowances = rank;
+            let build = |nl: &mut NeighborList, p: &Particles| {
+                nl.build(p, &[], &mi, false, if rank { &ghost } else { &[] });
+                nl.common_drift = true;
+                if rank {
+                    assert_eq!(nl.drift_velocity(), Vec3::zeros(), "a rank's v̄ waits for the ranks");
+                    let own = (0..p.len()).filter(|&i| !ghost[i]);
+                    let lo = own.clone().fold(Vec3::repeat(f64::INFINITY), |m, i| m.inf(&p.vel[i]));
+                    let hi = own.fold(Vec3::repeat(f64::NEG_INFINITY), |m, i| m.sup(&p.vel[i]));
+                    nl.common_velocity = midrange(lo, hi);
+                }
+                assert!((nl.drift_velocity().x - 2.06).abs() < 0.3, "v̄ {}", nl.drift_velocity());
+            };
+            build(&mut nl, &p);
+            let mut start = p.pos.clone();
+            let (dt, mut rebuilds, mut measured, mut touching) = (1e-3, 0, 0, 0);
+            for step in 1..=3000 {
+                let v_bar = nl.drift_velocity();
+                let mut rel: f64 = 0.0;
+                for i in (0..p.len()).filter(|&i| !ghost[i]) {
+                    p.vel[i] = flow(i, &p.pos[i], step as f64 * dt);
+                    p.pos[i] += p.vel[i] * dt;
+                    rel = rel.max((p.vel[i] - v_bar).norm());
+                }
+                let before = nl.drift;
+                if nl.check_drift(rel, dt, &p, &mi) {
+                    build(&mut nl, &p);
+                    start.clone_from(&p.pos);
+                    rebuilds += 1;
+                    continue;
+                }
+                measured += (nl.drift < before) as usize;
+                let own: Vec<usize> = (0..p.len()).filter(|&i| !ghost[i]).collect();
+                for (k, &a) in own.iter().enumerate() {
+                    for &c in &own[k + 1..] {
+                        let closed = ((p.pos[a] - start[a]) - (p.pos[c] - start[c])).norm();
+                        assert!(closed <= nl.skin * (1.0 + 1e-6), "step {step}: {a}-{c} closed in by {closed}");
+                        if (p.pos[a] - p.pos[c]).norm() < p.radius[a] + p.radius[c] {
+                            assert!(nl.pairs.contains(&[a as u32, c as u32]), "step {step}: pair {a}-{c} missed");
+                            touching += 1;
+                        }
+                    }
+                }
+            }
+            assert!((1..=4).contains(&rebuilds), "rank {rank}: {rebuilds} rebuilds in 3000 steps");
+            assert!(measured >= 5, "rank {rank}: the bound was tightened {measured} times");
+            assert!(touching > 1000, "{touching} pair-steps in contact");
+        }
+    }
+
     /// The drift bound answers as a measurement would: no rebuild while every particle is
     /// within its allowance of its build position, a rebuild once one is not (one fast particle
     /// among slow ones, speeds changing from step to step). Built at rest the allowances are all
@@ -1510,7 +1639,7 @@ mod tests {
                     vmax = vmax.max(speed);
                 }
                 let before = nl.drift;
-                let rebuild = nl.check_drift(vmax * dt, &p, &mi);
+                let rebuild = nl.check_drift(vmax, dt, &p, &mi);
                 if nl.drift < before {
                     measured += 1;
                 }

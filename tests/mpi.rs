@@ -119,6 +119,39 @@ fn a_frictional_periodic_scene_whose_particles_cross_every_brick_face_writes_the
     assert!(rebuilds > 2 * redistributions, "{rebuilds} rebuilds alone, {redistributions} redistributions");
 }
 
+/// A chute with no wall: the ranks' lists age by the flow beyond the drift they agree on at
+/// each build (the midrange of their particles' velocities, ~0.55 m/s over a fixed base and a
+/// flow at 1.1), while the flow crosses every brick face; the files are the serial run's.
+#[test]
+fn a_chute_whose_lists_age_beyond_the_ranks_common_drift_writes_the_serial_files() {
+    let _one = one_at_a_time();
+    decomposed_equals_serial("tests/scenes/mpi_chute.rhai", &[2, 3], &[]);
+    let dir = tempfile::tempdir().unwrap();
+    let script = repo("tests/scenes/mpi_chute.rhai");
+    let args = ["run", script.to_str().unwrap(), "-q", "--out", dir.path().to_str().unwrap()];
+    let log = ok(mpirun_with(3, &args, &[("DEM_MPI_TRACE", "1")]));
+    let builds: Vec<&str> = log.lines().filter(|l| l.contains(": rebuilt the lists in")).collect();
+    assert!(builds.len() > 30, "{log}");
+    for l in &builds {
+        let drift = l.split("beyond a drift of (").nth(1).and_then(|d| d.split(',').next()?.parse::<f64>().ok());
+        assert!(drift.is_some_and(|vx| (0.3..0.8).contains(&vx)), "the drift down the chute: {l}");
+    }
+    // one drift for all ranks at each build
+    let at = |step: &str| -> Vec<&str> {
+        builds
+            .iter()
+            .filter(|l| l.contains(&format!("step {step} rank")))
+            .map(|l| l.split(" m/s").next().unwrap().rsplit('(').next().unwrap())
+            .collect()
+    };
+    let first = builds[0].split(" rank").next().unwrap().trim_start_matches("dem mpi: step ");
+    let drifts = at(first);
+    assert_eq!(drifts.len(), 3, "{log}");
+    assert!(drifts.iter().all(|d| d == &drifts[0]), "{drifts:?}");
+    let redistributions = log.lines().filter(|l| l.contains(": redistributed in")).count();
+    assert!(redistributions > 30, "the flow crossed the faces: {redistributions} redistributions");
+}
+
 /// The crossing scene with 9000 moving particles: memory reorders (every 1000 steps from 8192
 /// particles on) give every particle a new place in the order while the bricks are cut across a
 /// periodic axis; the files are still the serial run's, also where the bricks are cut again in

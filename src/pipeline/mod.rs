@@ -556,9 +556,8 @@ impl Simulation {
         // a particle moves less than its allowance h_i before the next build, so a static wall
         // farther than r + h_i cannot touch it; moving walls are always candidates
         let walls = &self.walls;
-        // a static wall's candidates were chosen by the particles' own displacements; so were a
-        // rank's ghosts (a decomposed scene's lists have uniform allowances)
-        c.neighbors.common_drift = !c.neighbors.uniform_allowances && walls.iter().all(|w| w.is_moving());
+        // a static wall's candidates were chosen by the particles' own displacements
+        c.neighbors.common_drift = walls.iter().all(|w| w.is_moving());
         c.neighbors.build_wall_lists(
             p.len(),
             walls.len(),

@@ -48,6 +48,7 @@ impl Simulation {
             drag: self.background_drag,
             inv_mass,
             inv_inertia,
+            drift_velocity: c.neighbors.drift_velocity(),
         };
         let state = ParticleState { pos, vel, force, ang_vel, torque, orientation, wrapped: &mut wrapped };
         let out = if self.parallel.over_particles(n) {
@@ -75,7 +76,7 @@ impl Simulation {
         if let Some(k) = ctx.kin {
             self.phase.pending_kick = false;
             self.phase.displacement_checked = true;
-            self.phase.moved_far = c.neighbors.check_drift(out.drift2.sqrt() * k.dt, &self.particles, &mi);
+            self.phase.moved_far = c.neighbors.check_drift(out.drift2.sqrt(), k.dt, &self.particles, &mi);
             self.phase.speeds = Some(out.speeds);
         }
         self.phase.body_done = forces;
@@ -171,6 +172,9 @@ struct ParticleCtx<'a> {
     drag: f64,
     inv_mass: &'a [f64],
     inv_inertia: &'a [f64],
+    /// The velocity the drift speeds are measured against
+    /// ([`crate::neighbor::NeighborList::drift_velocity`]), m/s.
+    drift_velocity: Vec3,
     /// The runs [begin, end) of the particles to pass over (None: all): a rank's own
     /// ([`crate::domain::Domain::pass_runs`]); the others are ghosts, copies of other ranks'
     /// particles: their owners move them, and the forces on them are scratch.
@@ -180,7 +184,8 @@ struct ParticleCtx<'a> {
 /// What a run of the particle pass found.
 #[derive(Clone, Copy, Debug, Default)]
 struct PassOut {
-    /// Largest squared drift velocity (the one x += v dt used), m²/s².
+    /// Largest squared drift velocity (the one x += v dt used) relative to the neighbour
+    /// list's drift velocity v̄, |v − v̄|², m²/s².
     drift2: f64,
     /// Some particle was moved by a periodic boundary (first time since the build).
     wrapped: bool,
@@ -286,11 +291,12 @@ impl ParticleCtx<'_> {
                 }
                 if EXPLICIT {
                     x += v * dt;
-                    drift2 = max_nan_blind(drift2, v.norm_squared());
+                    drift2 = max_nan_blind(drift2, (v - self.drift_velocity).norm_squared());
                     v += f * (im * before);
                 } else {
                     v += f * (im * before);
                     x += v * dt;
+                    drift2 = max_nan_blind(drift2, (v - self.drift_velocity).norm_squared());
                 }
                 if ROTATION {
                     let (w, t) = (&mut ang_vel[o], &torque[o]);
@@ -331,8 +337,7 @@ impl ParticleCtx<'_> {
             }
         }
         out.speeds = SpeedStats { max2, sum2 };
-        // velocity Verlet and symplectic Euler drift with the new velocity
-        out.drift2 = if EXPLICIT { drift2 } else { max2 };
+        out.drift2 = drift2;
         if !sum2.is_finite() {
             // a NaN speed is blind to the maxima: let the drift bound fail, so the displacements
             // are measured (where a NaN counts as moved)
