@@ -12,9 +12,9 @@
 //! in its brick and keeps copies (ghosts) of the other ranks' particles within
 //! 2 r_max + (1 + [`GHOST_SLACK`]) skin of it, periodic images included; every particle has the
 //! allowance skin/2 ([`crate::neighbor::NeighborList::uniform_allowances`]), so that its owner's
-//! displacement check covers every rank's list; where no static wall relies on the displacements,
-//! a rank checks them beyond a drift v̄ τ all ranks agree on at each build (the midrange of their
-//! particles' velocities), so the lists of a chute's ranks last as long as the serial run's. The ghosts that some pair of a rank's list reads
+//! displacement check covers every rank's list; a rank checks them beyond a drift v̄ τ all ranks
+//! agree on at each build (the midrange of their particles' velocities), so the lists of a
+//! chute's ranks last as long as the serial run's. The ghosts that some pair of a rank's list reads
 //! take their owners' positions and velocities after every drift (point to point, from the
 //! neighbouring bricks, into buffers kept from step to step; where every rank is every other's
 //! neighbour, the same messages carry the ranks' rebuild flags), the others before each
@@ -1097,17 +1097,15 @@ impl Domain for Decomposition {
         self.agree_drift_velocity(sim);
         self.choose_active_ghosts(sim);
         if self.trace {
-            let nb = &sim.contacts.neighbors;
-            let v = nb.drift_velocity();
-            let drift = nb
-                .common_drift
-                .then(|| format!(", lists age beyond a drift of ({:.4}, {:.4}, {:.4}) m/s", v.x, v.y, v.z));
+            let v = sim.contacts.neighbors.drift_velocity();
             trace_line(format_args!(
-                "step {} rank {}: {how} in {:.3} ms{}",
+                "step {} rank {}: {how} in {:.3} ms, lists age beyond a drift of ({:.4}, {:.4}, {:.4}) m/s",
                 sim.steps,
                 self.rank,
                 t0.elapsed().as_secs_f64() * 1e3,
-                drift.unwrap_or_default()
+                v.x,
+                v.y,
+                v.z
             ));
         }
     }
@@ -1214,15 +1212,12 @@ impl Decomposition {
         any
     }
 
-    /// The lists' common drift velocity v̄ after a build, the same on every rank (collective
-    /// where the lists discount a common drift): the midrange of the ranks' own particles'
-    /// velocities. Every rank then checks |Δx_i − v̄ τ| for its own particles, so the pairs
-    /// across ranks, too, have moved apart by at most twice the allowance.
+    /// The lists' common drift velocity v̄ after a build, the same on every rank (collective):
+    /// the midrange of the ranks' own particles' velocities. Every rank then checks
+    /// |Δx_i − v̄ τ| for its own particles, so the pairs across ranks, too, have closed in by
+    /// at most twice the allowance.
     fn agree_drift_velocity(&self, sim: &mut Simulation) {
         let nb = &mut sim.contacts.neighbors;
-        if !nb.common_drift {
-            return;
-        }
         let v = &sim.particles.vel;
         let (lo, hi) = self.owned().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), i| {
             (std::array::from_fn(|a| lo[a].min(v[i][a])), std::array::from_fn(|a| hi[a].max(v[i][a])))

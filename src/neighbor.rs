@@ -114,22 +114,28 @@ pub struct NeighborList {
     /// Each particle's displacement allowance h_i since the build (m), from skin/2 for the
     /// fastest particle down to a floor for slow ones (`allowances`); the pairs are those with
     /// |x_a − x_b| < (r_a + h_a) + (r_b + h_b), and the list stays valid while |Δx_i| ≤ h_i (or,
-    /// with `common_drift` and uniform allowances, |Δx_i − U| ≤ h_i for one U).
+    /// with uniform allowances, |Δx_i − U| ≤ h_i for one U).
     pub allow: Vec<f64>,
     /// The smallest allowance, and whether every particle has it.
     allow_min: f64,
     uniform: bool,
-    /// Whether only the pairs rely on the particles' displacements (no static wall's list):
-    /// then a drift common to all particles does not age the list.
-    pub(crate) common_drift: bool,
-    /// The velocity v̄ (m/s) a common drift is reckoned by, with `common_drift` and uniform
-    /// allowances: the list stays valid while every |Δx_i − U| ≤ h for a U that moves by v̄ dt
-    /// a step, so the drift bound grows by max|v_i − v̄| dt. Set at the build to the midrange of
-    /// the velocities; on a rank 0 until the ranks agree on one ([`NeighborList::drift_velocity`]).
+    /// The velocity v̄ (m/s) a common drift is reckoned by, with uniform allowances: the list
+    /// stays valid while every |Δx_i − U| ≤ h for a U that moves by v̄ dt a step, so the drift
+    /// bound grows by max|v_i − v̄| dt. Set at the build to the midrange of the velocities; on a
+    /// rank 0 until the ranks agree on one ([`NeighborList::drift_velocity`]).
     pub(crate) common_velocity: Vec3,
-    /// The time the positions have drifted since the build (s): the sum of the steps of
-    /// [`NeighborList::check_drift`]. A rank's U is v̄ times it.
+    /// The common drift U at the last measurement (0 at the build; a rank's stays 0), m, and
+    /// the time the positions have drifted since (s): U = `drift_at` + v̄ `drift_time`.
+    drift_at: Vec3,
     drift_time: f64,
+    /// Whether some static wall's candidates rely on the displacements, and how far beyond the
+    /// pairs' allowances they reach (m): a static wall's candidates are the particles within
+    /// r_i + h_i + `wall_extra` of it, so the walls' lists hold while every |Δx_i| ≤ h + `wall_extra`,
+    /// which |Δx_i − U| ≤ d gives while d + |U| ≤ h + `wall_extra` ([`WALL_DRIFT`]).
+    static_walls: bool,
+    wall_extra: f64,
+    /// Scratch: the static walls' reach beyond the radii, h_i + `wall_extra`.
+    wall_reach: Vec<f64>,
     /// A rank's ghosts at the build (empty elsewhere): their owners check their displacements.
     ghosts: Vec<bool>,
     /// Scratch of [`allowances`]: the sampled squared speeds.
@@ -455,6 +461,13 @@ fn largest(n: usize, parallel: bool, f: impl Fn(usize) -> f64 + Sync) -> f64 {
 /// Particles per task of a build's passes over the particles.
 const PASS_CHUNK: usize = 4096;
 
+/// A static wall's candidates reach this many times the common drift of the last list beyond
+/// the pairs' allowance (a settling scene falls onto its floor together: its list then lasts
+/// as long as the particles' relative motion allows) ...
+const WALL_DRIFT: f64 = 1.5;
+/// ... and at most this many allowances beyond it.
+const WALL_EXTRA_MAX: f64 = 8.0;
+
 /// What a build reads off the particles in one pass: the largest |x|∞ (for the rounding of the
 /// stored positions), the largest |v|² and radius, and the bounding box; maxima and minima as
 /// `f64::max` and `min` take them (NaN left out), so the same in any grouping.
@@ -735,40 +748,46 @@ impl NeighborList {
     }
 
     /// The velocity the particle pass measures the drift speeds against for
-    /// [`NeighborList::check_drift`]: v̄ where a common drift is discounted, else 0.
+    /// [`NeighborList::check_drift`]: v̄ where a common drift is discounted (uniform
+    /// allowances), else 0.
     pub fn drift_velocity(&self) -> Vec3 {
-        if self.common_drift && self.uniform { self.common_velocity } else { Vec3::zeros() }
+        if self.uniform { self.common_velocity } else { Vec3::zeros() }
+    }
+
+    /// The common drift U now (m).
+    fn drift_now(&self) -> Vec3 {
+        self.drift_at + self.drift_velocity() * self.drift_time
     }
 
     /// True if the list must be rebuilt: invalidated, or a particle moved more than its allowance
-    /// (beyond the particles' common drift, with `common_drift`).
+    /// (beyond the particles' common drift, with uniform allowances), or farther than a static
+    /// wall's candidates allow.
     pub fn needs_rebuild(&self, p: &Particles, mi: &MinImage) -> bool {
         // a NaN position counts as moved
-        let d2 = self.max_displacement2(p, mi);
-        d2 > self.displacement_limit2() || d2.is_nan()
+        let (d2, u) = self.max_displacement2(p, mi);
+        !(d2 <= self.displacement_limit2() && self.walls_hold(d2.sqrt(), &u))
     }
 
-    /// The largest squared displacement since the build, measured (∞ for an invalid list).
-    fn max_displacement2(&self, p: &Particles, mi: &MinImage) -> f64 {
+    /// The largest squared displacement since the build beyond a common drift U, measured (∞
+    /// for an invalid list), and that U.
+    fn max_displacement2(&self, p: &Particles, mi: &MinImage) -> (f64, Vec3) {
+        let zero = Vec3::zeros();
         if !self.valid || self.pos_at_build.len() != p.len() {
-            return f64::INFINITY;
+            return (f64::INFINITY, zero);
         }
         let wrapped = |i: usize| self.wrapped.get(i).copied().unwrap_or(true);
         let disp = |i: usize| displacement(&p.pos[i], &self.pos_at_build[i], wrapped(i), mi);
-        let d2 = |i: usize| disp(i).norm_squared();
+        let n = p.len();
         if self.uniform {
-            if !self.common_drift {
-                return largest(p.len(), self.parallel, d2);
-            }
             // a drift common to every particle moves no pair closer: the list stays valid
             // while |Δx_i − U| ≤ h for one U
-            let n = p.len();
             if self.uniform_allowances {
                 // a rank: the U of every rank, over its own particles (a ghost's position may
                 // be stale: only the ghosts some pair reads are kept up to date)
-                let u = self.common_velocity * self.drift_time;
+                let u = self.drift_now();
                 let ghost = |i: usize| self.ghosts.get(i).copied().unwrap_or(false);
-                return largest(n, self.parallel, |i| if ghost(i) { 0.0 } else { (disp(i) - u).norm_squared() });
+                let d2 = largest(n, self.parallel, |i| if ghost(i) { 0.0 } else { (disp(i) - u).norm_squared() });
+                return (d2, u);
             }
             // U halfway between the smallest and the largest displacement on each axis (in a
             // chute's flow about half the largest), or 0 (the displacements themselves) where
@@ -777,14 +796,20 @@ impl NeighborList {
             let spread = parallel::ranges(n, PASS_CHUNK, self.parallel, &leaf, &Spread::merge);
             let u = (spread.lo + spread.hi) * 0.5;
             let shifted = largest(n, self.parallel, |i| (disp(i) - u).norm_squared());
-            return if shifted < spread.d2max { shifted } else { spread.d2max };
+            return if shifted < spread.d2max { (shifted, u) } else { (spread.d2max, zero) };
         }
         // each particle's displacement beyond the smallest allowance's share of its own,
         // |Δx_i| − (h_i − h_min): the list is stale once one exceeds h_min, and a drift of s per
         // particle raises the largest by at most s
-        let (allow, h_min) = (&self.allow[..p.len()], self.allow_min);
-        let e = largest(p.len(), self.parallel, |i| d2(i).sqrt() - (allow[i] - h_min));
-        e * e
+        let (allow, h_min) = (&self.allow[..n], self.allow_min);
+        let e = largest(n, self.parallel, |i| disp(i).norm() - (allow[i] - h_min));
+        (e * e, zero)
+    }
+
+    /// Whether the static walls' candidates still hold every particle that may touch them when
+    /// every |Δx_i − U| ≤ d: |Δx_i| ≤ d + |U| (false for a NaN).
+    fn walls_hold(&self, d: f64, u: &Vec3) -> bool {
+        !self.static_walls || d + u.norm() <= self.allow_min + self.wall_extra - 2.0 * self.rounding
     }
 
     /// After a drift of `dt` (s) at velocities within `speed` (m/s) of
@@ -798,12 +823,17 @@ impl NeighborList {
         self.drift_time += dt;
         self.drift += speed * dt * (1.0 + 1e-9);
         let limit2 = self.displacement_limit2();
-        if self.drift * self.drift <= limit2 {
+        if self.drift * self.drift <= limit2 && self.walls_hold(self.drift, &self.drift_now()) {
             return false;
         }
-        let d2 = self.max_displacement2(p, mi);
-        if d2 <= limit2 {
-            self.drift = d2.sqrt() * (1.0 + 1e-9);
+        let (d2, u) = self.max_displacement2(p, mi);
+        let d = d2.sqrt() * (1.0 + 1e-9);
+        if d2 <= limit2 && self.walls_hold(d, &u) {
+            // from here U moves on at v̄ (a rank's U is the ranks' v̄ τ throughout)
+            self.drift = d;
+            if !self.uniform_allowances {
+                (self.drift_at, self.drift_time) = (u, 0.0);
+            }
             false
         } else {
             true
@@ -835,7 +865,9 @@ impl NeighborList {
         self.valid = true;
         self.parallel = parallel;
         self.drift = 0.0;
-        self.drift_time = 0.0;
+        // the common drift of the last list sets how far the static walls' next ones reach
+        let drifted = self.drift_now().norm();
+        (self.drift_at, self.drift_time) = (Vec3::zeros(), 0.0);
         self.ghosts.clear();
         self.ghosts.extend_from_slice(apart);
         // one pass: the positions stored for the displacement check, and what the grid and the
@@ -871,6 +903,11 @@ impl NeighborList {
         );
         self.allow_min = allow_min;
         self.uniform = self.allow_min == 0.5 * self.skin;
+        self.wall_extra = if self.uniform && drifted.is_finite() {
+            (WALL_DRIFT * drifted).min(WALL_EXTRA_MAX * allow_min)
+        } else {
+            0.0
+        };
         if n < 2 {
             return;
         }
@@ -959,9 +996,9 @@ impl NeighborList {
     }
 
     /// Build the candidate particles of every wall: every particle for a wall with
-    /// `moving(w)`, else those `fill(w, parallel, allow, list)` puts into the empty `list`, in
-    /// increasing order (the particles that may reach wall w within their allowances `allow`;
-    /// `parallel` as the last build).
+    /// `moving(w)`, else those `fill(w, parallel, reach, list)` puts into the empty `list`, in
+    /// increasing order (the particles that may reach wall w within `reach`, their allowances
+    /// and the walls' extra reach for a common drift; `parallel` as the last build).
     pub fn build_wall_lists(
         &mut self,
         n: usize,
@@ -974,13 +1011,17 @@ impl NeighborList {
         self.wrapped_list.clear();
         self.wall_near.resize_with(walls, Vec::new);
         self.wall_all.clear();
+        self.static_walls = false;
+        self.wall_reach.clear();
+        self.wall_reach.extend(self.allow.iter().take(n).map(|h| h + self.wall_extra));
         for w in 0..walls {
             let all = moving(w);
             self.wall_all.push(all);
             let list = &mut self.wall_near[w];
             list.clear();
             if !all {
-                fill(w, self.parallel, &self.allow, list);
+                self.static_walls = true;
+                fill(w, self.parallel, &self.wall_reach, list);
             }
         }
     }
@@ -1499,12 +1540,22 @@ mod tests {
         assert!(nl.pairs.is_empty() && nl.cell_of.is_empty() && nl.cell_start.is_empty());
     }
 
+    /// A static floor at z = −1 (normal −z): its candidates are the particles within r + reach.
+    fn floor_fill(p: &Particles) -> impl Fn(usize, bool, &[f64], &mut Vec<u32>) + '_ {
+        |_, _, reach, list| {
+            list.extend(
+                (0..p.len() as u32).filter(|&i| p.pos[i as usize].z + 1.0 < p.radius[i as usize] + reach[i as usize]),
+            )
+        }
+    }
+
     #[test]
-    fn a_drift_common_to_all_particles_ages_the_list_only_where_something_else_relies_on_it() {
+    fn a_drift_common_to_all_particles_ages_the_list_only_where_no_static_wall_relies_on_it() {
         let mut p = lattice(5, 1.0, 0.5);
         let mi = MinImage::default();
         let mut nl = NeighborList::new(0.2);
         nl.build(&p, &[], &mi, false, &[]);
+        nl.build_wall_lists(p.len(), 0, |_| false, floor_fill(&p));
         let start = p.pos.clone();
         // a chute's flow: every particle carried 0.5 along x (h = 0.1), the layers sheared by
         // up to ~0.17 (each particle within 0.09 of the midrange of the displacements)
@@ -1514,9 +1565,6 @@ mod tests {
             }
         };
         carry(&mut p, 0.04);
-        nl.common_drift = false;
-        assert!(nl.needs_rebuild(&p, &mi), "a static wall's list or a rank's ghosts: the displacements count");
-        nl.common_drift = true;
         assert!(!nl.needs_rebuild(&p, &mi), "only the pairs: the relative displacements count");
         let mut touching = 0;
         for a in 0..p.len() {
@@ -1531,6 +1579,62 @@ mod tests {
         // sheared by ~0.26: some particle is more than h from any common drift
         carry(&mut p, 0.06);
         assert!(nl.needs_rebuild(&p, &mi));
+        // a static wall's candidates were chosen within r + h: the displacements count
+        carry(&mut p, 0.04);
+        nl.build_wall_lists(p.len(), 1, |_| false, floor_fill(&p));
+        assert!(nl.needs_rebuild(&p, &mi), "a static wall's list: the displacements count");
+    }
+
+    /// Particles falling together at 1 m/s onto a static floor, each swinging at up to 0.05 m/s
+    /// about the fall: the first list lasts until the fall passes its allowance (the floor's
+    /// candidates were chosen within it); each next build lets the floor's candidates reach
+    /// further by the last list's common drift, so the lists come to last several times as long.
+    /// No particle ever touches the floor unlisted, and no pair in contact is missed.
+    #[test]
+    fn a_static_walls_reach_grows_with_the_common_drift_of_a_settling_scene() {
+        let mut p = lattice(4, 1.0, 0.45);
+        let mi = MinImage::default();
+        let flow = |i: usize, t: f64| Vec3::new(0.0, 0.05 * (30.0 * t + 0.7 * i as f64).sin(), -1.0);
+        for i in 0..p.len() {
+            p.vel[i] = flow(i, 0.0);
+        }
+        let mut nl = NeighborList::new(0.2);
+        let build = |nl: &mut NeighborList, p: &Particles| {
+            nl.build(p, &[], &mi, false, &[]);
+            nl.build_wall_lists(p.len(), 1, |_| false, floor_fill(p));
+        };
+        build(&mut nl, &p);
+        let (dt, mut built_at, mut lives, mut floor_touches) = (1e-3, 0, vec![], 0);
+        for step in 1..=3000 {
+            let mut rel: f64 = 0.0;
+            for i in 0..p.len() {
+                p.vel[i] = flow(i, step as f64 * dt);
+                p.pos[i] += p.vel[i] * dt;
+                rel = rel.max((p.vel[i] - nl.drift_velocity()).norm());
+            }
+            if nl.check_drift(rel, dt, &p, &mi) {
+                build(&mut nl, &p);
+                lives.push(step - built_at);
+                built_at = step;
+                continue;
+            }
+            for i in 0..p.len() {
+                if p.pos[i].z + 1.0 < p.radius[i] {
+                    assert!(nl.wall_near[0].contains(&(i as u32)), "step {step}: {i} touches the floor unlisted");
+                    floor_touches += 1;
+                }
+                for c in i + 1..p.len() {
+                    if (p.pos[i] - p.pos[c]).norm() < p.radius[i] + p.radius[c] {
+                        assert!(nl.pairs.contains(&[i as u32, c as u32]), "step {step}: pair {i}-{c} missed");
+                    }
+                }
+            }
+        }
+        assert!(floor_touches > 1000, "{floor_touches} particle-steps on the floor");
+        // h = 0.1 against a fall of 1 m/s: the first list lasts ~100 steps
+        assert!((80..=100).contains(&lives[0]), "{lives:?}");
+        let last = lives[lives.len() - 3..].iter().min().unwrap();
+        assert!(*last >= 4 * lives[0], "{lives:?}");
     }
 
     /// A flow that carries every particle at 2 m/s along x, sheared (0.03 z m/s) and each
@@ -1558,7 +1662,6 @@ mod tests {
             nl.uniform_allowances = rank;
             let build = |nl: &mut NeighborList, p: &Particles| {
                 nl.build(p, &[], &mi, false, if rank { &ghost } else { &[] });
-                nl.common_drift = true;
                 if rank {
                     assert_eq!(nl.drift_velocity(), Vec3::zeros(), "a rank's v̄ waits for the ranks");
                     let own = (0..p.len()).filter(|&i| !ghost[i]);
@@ -1606,7 +1709,8 @@ mod tests {
     }
 
     /// The drift bound answers as a measurement would: no rebuild while every particle is
-    /// within its allowance of its build position, a rebuild once one is not (one fast particle
+    /// within its allowance of its build position moved by the common drift the list tracks
+    /// (none for skewed allowances), a rebuild once one is not (one fast particle
     /// among slow ones, speeds changing from step to step). Built at rest the allowances are all
     /// skin/2; built from the speeds, they follow them while particle 3 is fast (a skewed flow),
     /// and the list still holds every pair in contact.
@@ -1630,13 +1734,14 @@ mod tests {
             for step in 0..4000 {
                 // each particle keeps its direction; most crawl, particle 3 is fast in bursts
                 let mut vmax: f64 = 0.0;
+                let v_bar = nl.drift_velocity();
                 for (i, ((x, v), dir)) in p.pos.iter_mut().zip(&mut p.vel).zip(&dirs).enumerate() {
                     let speed = if i == 3 && step % 300 < 100 { 2.0 } else { 0.05 * rand() };
                     *x += dir * speed * dt;
                     if from_speeds {
                         *v = dir * speed;
                     }
-                    vmax = vmax.max(speed);
+                    vmax = vmax.max((dir * speed - v_bar).norm());
                 }
                 let before = nl.drift;
                 let rebuild = nl.check_drift(vmax, dt, &p, &mi);
@@ -1663,7 +1768,9 @@ mod tests {
                         .collect();
                     assert_eq!(nl.pairs, want, "step {step}: the pairs within their reach");
                 } else {
-                    let moved: Vec<f64> = p.pos.iter().zip(&start).map(|(x, x0)| (x - x0).norm()).collect();
+                    // beyond the common drift U the list tracks (0 for skewed allowances)
+                    let u = nl.drift_now();
+                    let moved: Vec<f64> = p.pos.iter().zip(&start).map(|(x, x0)| (x - x0 - u).norm()).collect();
                     for (i, (d, h)) in moved.iter().zip(&nl.allow).enumerate() {
                         assert!(d <= h, "step {step}: particle {i} moved {d} > its allowance {h} unnoticed");
                     }

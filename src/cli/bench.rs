@@ -78,6 +78,8 @@ pub struct BenchResult {
     /// Candidate pairs of the neighbour list at the end, and the bytes held for them.
     pub pairs: usize,
     pub pair_bytes: u64,
+    /// Builds of the neighbour list during the timed steps (rank 0's, under MPI).
+    pub builds: u64,
     /// Translational kinetic energy Σ ½ m v² of the moving particles (J).
     pub kinetic_energy: f64,
     /// Rotational kinetic energy Σ ½ I ω² (J; 0 where nothing rotates).
@@ -107,7 +109,7 @@ impl BenchResult {
 
     fn line(&self) -> String {
         format!(
-            "RESULT scene={} particles={} threads={} ranks={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} ke={} erot={} zmean={} \
+            "RESULT scene={} particles={} threads={} ranks={} steps={} seconds={} contacts={} peak={} baseline={} pairs={} pair_bytes={} builds={} ke={} erot={} zmean={} \
              model={} full_over_minimal={} identical={} difference={}",
             self.scene,
             self.particles,
@@ -120,6 +122,7 @@ impl BenchResult {
             self.baseline_bytes,
             self.pairs,
             self.pair_bytes,
+            self.builds,
             self.kinetic_energy,
             self.rotational_energy,
             self.mean_z,
@@ -147,6 +150,7 @@ impl BenchResult {
                 "baseline" => r.baseline_bytes = v.parse().ok()?,
                 "pairs" => r.pairs = v.parse().ok()?,
                 "pair_bytes" => r.pair_bytes = v.parse().ok()?,
+                "builds" => r.builds = v.parse().ok()?,
                 "ke" => r.kinetic_energy = v.parse().ok()?,
                 "erot" => r.rotational_energy = v.parse().ok()?,
                 "zmean" => r.mean_z = v.parse().ok()?,
@@ -200,10 +204,12 @@ pub fn run_scene(
         let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
         sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
         let mut ctl = RunControl { max_steps: steps, ..Default::default() };
+        let built = sim.borrow().contacts.neighbors.builds;
         // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
         let summary = run(&sim, &mut writer, &mut host.hooks(), &mut ctl).map_err(|e| e.to_string())?;
         let mut local = sim.borrow_mut();
         let ranks = local.domain.0.as_ref().map_or(1, |d| d.size());
+        let builds = local.contacts.neighbors.builds - built;
         // a decomposed scene is measured whole, on rank 0
         let mut gathered = None;
         if local.is_decomposed() {
@@ -238,6 +244,7 @@ pub fn run_scene(
             baseline_bytes: baseline,
             pairs: s.contacts.neighbors.pairs.len(),
             pair_bytes: s.contacts.pair_bytes() as u64,
+            builds,
             kinetic_energy: e.kinetic,
             rotational_energy: e.rotational,
             mean_z: zmean,
@@ -631,6 +638,7 @@ mod tests {
             baseline_bytes: 8 << 20,
             pairs: 1500,
             pair_bytes: 61_500,
+            builds: 37,
             kinetic_energy: 2.9e-4,
             rotational_energy: 1.5e-6,
             mean_z: 6.77e-3,

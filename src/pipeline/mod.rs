@@ -553,16 +553,14 @@ impl Simulation {
         let pending: HashMap<(u32, u32), History> = std::mem::take(&mut c.pending_pair_history);
         let parallel = self.parallel.over_particles(p.len());
         c.neighbors.build(p, &self.boundaries, mi, parallel, apart);
-        // a particle moves less than its allowance h_i before the next build, so a static wall
-        // farther than r + h_i cannot touch it; moving walls are always candidates
+        // a particle moves less than its reach before the next build, so a static wall farther
+        // than r + reach cannot touch it; moving walls are always candidates
         let walls = &self.walls;
-        // a static wall's candidates were chosen by the particles' own displacements
-        c.neighbors.common_drift = walls.iter().all(|w| w.is_moving());
         c.neighbors.build_wall_lists(
             p.len(),
             walls.len(),
             |w| walls[w].is_moving(),
-            |w, parallel, allow, list| walls[w].near_particles(&p.pos, &p.radius, allow, parallel, list),
+            |w, parallel, reach, list| walls[w].near_particles(&p.pos, &p.radius, reach, parallel, list),
         );
         let np = c.neighbors.pairs.len();
         // read only where touching: the old values may stay
