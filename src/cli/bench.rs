@@ -9,7 +9,8 @@
 //! Prints particle-steps per second, ns per particle-step, contacts per particle, peak memory and
 //! bytes per particle (`B/particle`: the peak above the process's start; `w/o pairs`: less the
 //! memory held for the `pairs/p` candidate pairs of the neighbour list at the end, which grows
-//! with the contacts), threads, and what the scene-minimal model saves: the settled state stepped
+//! with the contacts), the neighbour list's builds in the timed steps (rank 0's under MPI),
+//! threads, and what the scene-minimal model saves: the settled state stepped
 //! on with the model the scene needs and with the full one (`full/min`, [`study::model::compare`]).
 
 use crate::io::OutputWriter;
@@ -400,7 +401,7 @@ fn run_child(scene: &str, threads: Option<usize>, ranks: usize, args: &BenchArgs
 /// The table of results.
 pub fn table(results: &[BenchResult]) -> String {
     let mut s = format!(
-        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>9} {:>5}\n",
+        "{:<14} {:>9} {:>7} {:>7} {:>8} {:>9} {:>7} {:>10} {:>8} {:>10} {:>8} {:>9} {:>6} {:>9} {:>5}\n",
         "scene",
         "particles",
         "threads",
@@ -413,6 +414,7 @@ pub fn table(results: &[BenchResult]) -> String {
         "B/particle",
         "pairs/p",
         "w/o pairs",
+        "builds",
         "full/min",
         "ranks"
     );
@@ -420,7 +422,7 @@ pub fn table(results: &[BenchResult]) -> String {
         let n = r.particles.max(1) as f64;
         let above = r.peak_bytes.saturating_sub(r.baseline_bytes);
         s.push_str(&format!(
-            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>9} {:>5}\n",
+            "{:<14} {:>9} {:>7} {:>7} {:>8.3} {:>9.2} {:>7.1} {:>10.2} {:>8.1} {:>10.0} {:>8.2} {:>9.0} {:>6} {:>9} {:>5}\n",
             r.scene,
             r.particles,
             r.threads,
@@ -433,6 +435,7 @@ pub fn table(results: &[BenchResult]) -> String {
             above as f64 / n,
             r.pairs as f64 / n,
             above.saturating_sub(r.pair_bytes) as f64 / n,
+            r.builds,
             model_cell(r),
             r.ranks.max(1)
         ));
