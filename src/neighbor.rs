@@ -4,14 +4,16 @@
 //! stream beside a slow bulk) skin/2 for the fastest particle and less, in proportion to their
 //! speeds, for slower ones (`allowances`, below). Pairs closer than (r_i + h_i) + (r_j + h_j) are kept;
 //! the list stays valid until some particle has moved more than its h_i since the build (then no
-//! pair can have come into contact unseen). Where only the pairs rely on the displacements (no
-//! static wall's candidates), what counts is each particle's displacement beyond a drift U
-//! common to all, |Δx_i − U|: a chute's flow carries its particles along together, and its list
-//! lasts about twice as many steps (chute-64000: 17 builds in 1000 steps instead of 30). U is
-//! the midrange of the displacements where they are measured; between measurements it moves at
-//! the build's midrange velocity v̄, so the bound on the excess grows by max|v_i − v̄| dt a step.
-//! A rank of a decomposed scene sees its own particles only: its U is v̄ τ (τ the time since the
-//! build), v̄ agreed by all ranks. The grid has cells no smaller than the largest
+//! pair can have come into contact unseen). With uniform allowances what counts for the pairs is
+//! each particle's displacement beyond a drift U common to all, |Δx_i − U|: a chute's flow
+//! carries its particles along together, and its list lasts about twice as many steps
+//! (chute-64000: 17 builds in 1000 steps instead of 30). U is the midrange of the displacements
+//! where they are measured; between measurements it moves at the build's midrange velocity v̄,
+//! so the bound on the excess grows by max|v_i − v̄| dt a step. A rank of a decomposed scene sees
+//! its own particles only: its U is v̄ τ (τ the time since the build), v̄ agreed by all ranks. A
+//! static wall's candidates, which the absolute displacements bring closer, are the particles
+//! within r + h + e of it, e 1.5 times the last list's common drift (at most 8 h): they hold
+//! while the bound plus |U| stays within h + e. The grid has cells no smaller than the largest
 //! interaction distance 2 max(r + h) ≤ 2 r_max + skin, so every such pair lies in the same or an
 //! adjacent cell (27 cells in 3D; when all particles share one z the grid is one cell thick and
 //! the stencil is the 2D one of 9 cells).
