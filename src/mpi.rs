@@ -25,7 +25,7 @@
 //! what moves along a cut or deep inside a brick does not count); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
-//! how many ranks share its machine, which it did at each rebuild, and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
+//! how many ranks share its machine, which it did at each rebuild (and the drift its lists age beyond), and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
 //! every chance (the first rebuild [`REBALANCE_EVERY`] steps after a cut), however even the
 //! ranks' times (for tests: a re-cut then falls on steps known in advance).
 //!
