@@ -763,6 +763,15 @@ impl Decomposition {
         ([-out[0], -out[1], -out[2]], [out[3], out[4], out[5]])
     }
 
+    /// The box of the ranks' own entries of `x` (positions or velocities; NaN left out): min and
+    /// max of each component over every rank (one collective).
+    fn owned_box_over_ranks(&self, x: &[Vec3]) -> ([f64; 3], [f64; 3]) {
+        let (lo, hi) = self.owned().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), i| {
+            (std::array::from_fn(|a| lo[a].min(x[i][a])), std::array::from_fn(|a| hi[a].max(x[i][a])))
+        });
+        self.box_over_ranks(lo, hi)
+    }
+
     /// The largest of each entry over the ranks, NaN where some rank's is (one collective).
     fn maxima<const K: usize>(&self, x: [f64; K]) -> [f64; K] {
         if self.whole {
@@ -1017,20 +1026,7 @@ impl Domain for Decomposition {
             return;
         }
         let p = &sim.particles;
-        let (lo, hi) = {
-            let mut scan = (p.pos.iter().enumerate().filter(|(i, _)| !self.ghost[*i]).map(|(_, x)| x)).fold(
-                ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
-                |(mut lo, mut hi), x| {
-                    for a in 0..3 {
-                        lo[a] = lo[a].min(x[a]);
-                        hi[a] = hi[a].max(x[a]);
-                    }
-                    (lo, hi)
-                },
-            );
-            scan = self.box_over_ranks(scan.0, scan.1);
-            scan
-        };
+        let (lo, hi) = self.owned_box_over_ranks(&p.pos);
         let (_, r_max) = sim.radius_range();
         // every particle held here takes its new key, a ghost from its owner's state (so every
         // ghost is brought up to date first), and its place in the new key order here: the
@@ -1217,13 +1213,8 @@ impl Decomposition {
     /// |Δx_i − v̄ τ| for its own particles, so the pairs across ranks, too, have closed in by
     /// at most twice the allowance.
     fn agree_drift_velocity(&self, sim: &mut Simulation) {
-        let nb = &mut sim.contacts.neighbors;
-        let v = &sim.particles.vel;
-        let (lo, hi) = self.owned().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), i| {
-            (std::array::from_fn(|a| lo[a].min(v[i][a])), std::array::from_fn(|a| hi[a].max(v[i][a])))
-        });
-        let (lo, hi) = self.box_over_ranks(lo, hi);
-        nb.common_velocity = crate::neighbor::midrange(Vec3::from(lo), Vec3::from(hi));
+        let (lo, hi) = self.owned_box_over_ranks(&sim.particles.vel);
+        sim.contacts.neighbors.common_velocity = crate::neighbor::midrange(Vec3::from(lo), Vec3::from(hi));
     }
 
     /// The ghosts to update each step: those in some pair of this rank's new list (the others

@@ -1014,15 +1014,18 @@ impl NeighborList {
         self.wall_near.resize_with(walls, Vec::new);
         self.wall_all.clear();
         self.static_walls = false;
-        self.wall_reach.clear();
-        self.wall_reach.extend(self.allow.iter().take(n).map(|h| h + self.wall_extra));
         for w in 0..walls {
             let all = moving(w);
             self.wall_all.push(all);
             let list = &mut self.wall_near[w];
             list.clear();
             if !all {
-                self.static_walls = true;
+                if !self.static_walls {
+                    // the first static wall: the reach every static wall's candidates are chosen by
+                    self.static_walls = true;
+                    self.wall_reach.clear();
+                    self.wall_reach.extend(self.allow.iter().take(n).map(|h| h + self.wall_extra));
+                }
                 fill(w, self.parallel, &self.wall_reach, list);
             }
         }
