@@ -16,6 +16,9 @@
 # DEM_BENCH_CACHE=DIR: where dem caches chute-N's developed flow (default: dem bench's own,
 # $TMPDIR/dem-bench-cache), made once and reused: the peers start from the same state, converted
 # by make_chute_data.py. DEM=PATH: the dem binary (default: target/release/dem, built if absent).
+# DEM_MPI=PATH: a dem built with `--features mpi`, run on 2 ranks of one thread too, and beside
+# it two one-thread runs of DEM at once (their speeds summed: what the two cores give two
+# independent jobs at that time, the most two ranks could get from them).
 # Peers from Debian: apt-get install lammps liggghts openmpi-bin; a missing one prints
 # "(not installed)".
 set -euo pipefail
@@ -35,7 +38,7 @@ while [ $# -gt 0 ]; do
         --repeat=*) repeat="${1#*=}"; shift ;;
         --steps) steps="$2"; shift 2 ;;
         --steps=*) steps="${1#*=}"; shift ;;
-        -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         settle-*|chute-*) scenes+=("$1"); shift ;;
         *[!0-9]*|'') echo "unknown argument '$1' (see --help)" >&2; exit 2 ;;
         *) scenes+=("settle-$1"); shift ;;
@@ -52,14 +55,17 @@ trap 'rm -rf "$work"' EXIT
 cd "$work"
 
 codes=(dem lammps liggghts)
-# DEM_MPI=PATH: a dem built with `--features mpi`, run on 1 and 2 ranks of one thread each too
-[ -z "${DEM_MPI:-}" ] || codes=(dem dem-mpi lammps liggghts)
+# DEM_MPI: the MPI build (on 1 and 2 ranks) and dem-pair, two one-thread runs at once
+[ -z "${DEM_MPI:-}" ] || codes=(dem dem-pair dem-mpi lammps liggghts)
 ranks=(1 2)
-label() { case "$1" in dem) echo dem ;; dem-mpi) echo "dem (MPI)" ;; lammps) echo LAMMPS ;; liggghts) echo LIGGGHTS ;; esac; }
-exe_of() { case "$1" in dem) echo "$dem" ;; dem-mpi) echo "${DEM_MPI:-}" ;; lammps) echo lmp ;; liggghts) echo liggghts ;; esac; }
+label() { case "$1" in dem|dem-pair) echo dem ;; dem-mpi) echo "dem (MPI)" ;; lammps) echo LAMMPS ;; liggghts) echo LIGGGHTS ;; esac; }
+exe_of() { case "$1" in dem|dem-pair) echo "$dem" ;; dem-mpi) echo "${DEM_MPI:-}" ;; lammps) echo lmp ;; liggghts) echo liggghts ;; esac; }
+# the code whose one thread or rank a row's speed-up is over
+base_of() { case "$1" in dem-mpi|dem-pair) echo dem ;; *) echo "$1" ;; esac; }
 installed() { command -v "$(exe_of "$1")" >/dev/null 2>&1; }
-# the MPI build on one rank is the serial run: measured and shown as dem's one thread
-shown() { [ "$1" != dem-mpi ] || [ "$2" != 1 ]; }
+# the MPI build on one rank is the serial run: measured and shown as dem's one thread; a pair
+# is two runs
+shown() { case "$1" in dem-mpi) [ "$2" != 1 ] ;; dem-pair) [ "$2" = 2 ] ;; *) true ;; esac; }
 mpi=(mpirun)
 [ "$(id -u)" != 0 ] || mpi+=(--allow-run-as-root)
 [ "$(nproc)" -ge 2 ] || mpi+=(--oversubscribe)
@@ -99,6 +105,16 @@ run_one() {
     local code=$1 r=$2 scene=$3 n s out
     n=$(n_of "$scene")
     s=$(steps_of)
+    if [ "$code" = dem-pair ]; then
+        # r one-thread runs at once: the sum of their speeds, the first one's end state
+        local k lines=()
+        for k in $(seq 1 "$r"); do run_one dem 1 "$scene" > "pair.$k" & done
+        wait
+        for k in $(seq 1 "$r"); do lines+=("$(cat "pair.$k")"); rm -f "pair.$k"; done
+        printf '%s\n' "${lines[@]}" | awk 'NF >= 5 { m += $1; k++; if (k == 1) rest = $2 " " $3 " " $4 " " $5 }
+            END { if (k == '"$r"') printf "%.2f %s\n", m, rest }'
+        return 0
+    fi
     if [ "$code" = dem ] || [ "$code" = dem-mpi ]; then
         local layout=(--threads "$r")
         [ "$code" = dem ] || layout=(--threads 1 --ranks "$r")
@@ -162,6 +178,7 @@ ranks_label() {
     case "$1" in
         dem) echo "$2 thread$([ "$2" = 1 ] || echo s)" ;;
         dem-mpi) echo "$2 ranks × 1 thread" ;;
+        dem-pair) echo "$2 one-thread runs at once (their sum)" ;;
         *) echo "$2 process$([ "$2" = 1 ] || echo es)" ;;
     esac
 }
@@ -193,7 +210,7 @@ for family in settle chute; do
                 m=$(median "$f" 1 || true)
                 cell="${m:-–}"
                 if [ "$r" != 1 ] && [ -n "$m" ]; then
-                    x=$(speedup "res/$scene.${code%-mpi}.1" "$f")
+                    x=$(speedup "res/$scene.$(base_of "$code").1" "$f")
                     [ -z "$x" ] || cell="$cell (${x}×)"
                 fi
                 row="$row $cell |"
@@ -224,8 +241,8 @@ for family in settle chute; do
     echo "|---|---|---|---|---|---|"
     for scene in "${list[@]}"; do
         for code in "${codes[@]}"; do
-            installed "$code" || continue
-            a="res/$scene.${code%-mpi}.1"; b="res/$scene.$code.2"
+            installed "$code" && [ "$code" != dem-pair ] || continue
+            a="res/$scene.$(base_of "$code").1"; b="res/$scene.$code.2"
             col() { local x y; x=$([ -s "$a" ] && tail -1 "$a" | awk -v c="$1" '{ print $c }'); y=$([ -s "$b" ] && tail -1 "$b" | awk -v c="$1" '{ print $c }'); echo "${x:-–} / ${y:-–}"; }
             z=$([ -s "$a" ] && tail -1 "$a" | awk '{ print $5 }')
             echo "| $scene | $(label "$code") | $(col 2) | $(col 3) | $(col 4) | ${z:-–} |"
