@@ -345,3 +345,23 @@ fn density_changes_reach_the_masses() {
     assert_eq!(host.simulation().borrow().particles.mass, [mass(2000.0, 2), mass(500.0, 2)]);
     assert!(!host.simulation().borrow().masses_stale());
 }
+
+/// `sim.verlet_skin` set by a script is the skin of the whole run; left alone, dem adapts its
+/// own (settle-216: the lattice's lists last so long at first that the skin shrinks).
+#[test]
+fn a_verlet_skin_set_by_the_script_is_kept() {
+    let settle = include_str!("../examples/settle.rhai").replace("const n = 10;", "const n = 6;");
+    let end_skin = |extra: &str| {
+        let host = run(&format!("{settle}\n{extra}")).unwrap();
+        let mut s = host.simulation().borrow_mut();
+        s.prepare().unwrap();
+        for _ in 0..3000 {
+            s.step();
+        }
+        assert!(s.contacts.neighbors.builds >= 5, "{} builds", s.contacts.neighbors.builds);
+        (s.contacts.neighbors.skin, s.contacts.skin_auto)
+    };
+    let (adapted, auto) = end_skin("");
+    assert!(auto && adapted != 2e-4, "dem's own skin 0.2 r_max adapts: {adapted}");
+    assert_eq!(end_skin("sim.verlet_skin = 4e-4;"), (4e-4, false));
+}

@@ -948,7 +948,9 @@ fn register_sim(e: &mut Engine, host: Rc<HostContext>) {
         |s: &mut SimRef, v: f64| {
             let v = positive("verlet_skin", v)?;
             s.write(|s| {
+                // the user's skin: kept as set, not adapted
                 s.contacts.neighbors.skin = v;
+                s.contacts.skin_auto = false;
                 s.contacts.neighbors.invalidate();
                 Ok(())
             })
