@@ -802,7 +802,8 @@ impl Decomposition {
     /// - with e the farthest any rank's own particle now lies outside its brick, a pair within
     ///   reach has one particle within reach + e of the other's rank's brick: covered while
     ///   every such particle is a ghost there (its ranks at the widening reach + e now are
-    ///   among those at M then). Particles that settle or flow along a cut, or deep inside a
+    ///   among those at M then, as they are without a look where it moved less than
+    ///   M − reach − e along every cut axis). Particles that settle or flow along a cut, or deep inside a
     ///   brick, then cost no redistribution however far they move.
     ///
     /// Every particle then stays with its rank, a little outside its brick.
@@ -847,6 +848,14 @@ impl Decomposition {
         let uncovered = self.owned().any(|i| {
             let x = &p.pos[i];
             if cut.iter().all(|&a| x[a] >= deep[a].0 && x[a] < deep[a].1) {
+                return false;
+            }
+            // a brick within `wide` of x now was within `wide` + d of its position then (d its
+            // largest displacement along a cut axis): a ghost there while that is within M
+            let mut d = x - pos0[i];
+            mi.apply(&mut d);
+            let d = cut.iter().fold(0.0f64, |m, &a| sticky_max(m, d[a].abs()));
+            if (wide + d) * (1.0 + 1e-9) <= margin {
                 return false;
             }
             let owner = bricks.place(x, wide, &mut now);
