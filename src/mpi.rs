@@ -824,11 +824,15 @@ impl Decomposition {
         // one pass, one collective: d (along the cut axes) and e (most particles lie inside
         // their brick: e needs no images for them)
         let own = bricks.shrunk(me, 0.0);
+        // particle i's largest displacement along a cut axis since the ghosts were chosen
+        let moved_along_cut = |i: usize| {
+            let mut d = p.pos[i] - pos0[i];
+            mi.apply(&mut d);
+            cut.iter().fold(0.0f64, |m, &a| sticky_max(m, d[a].abs()))
+        };
         let (moved, out) = self.owned().fold((0.0f64, 0.0f64), |(m, e), i| {
             let x = &p.pos[i];
-            let mut d = x - pos0[i];
-            mi.apply(&mut d);
-            let m = cut.iter().fold(m, |m, &a| sticky_max(m, d[a].abs()));
+            let m = sticky_max(m, moved_along_cut(i));
             let inside = cut.iter().all(|&a| x[a] >= own[a].0 && x[a] < own[a].1);
             (m, if inside { e } else { sticky_max(e, bricks.outside(me, x)) })
         });
@@ -852,10 +856,7 @@ impl Decomposition {
             }
             // a brick within `wide` of x now was within `wide` + d of its position then (d its
             // largest displacement along a cut axis): a ghost there while that is within M
-            let mut d = x - pos0[i];
-            mi.apply(&mut d);
-            let d = cut.iter().fold(0.0f64, |m, &a| sticky_max(m, d[a].abs()));
-            if (wide + d) * (1.0 + 1e-9) <= margin {
+            if (wide + moved_along_cut(i)) * (1.0 + 1e-9) <= margin {
                 return false;
             }
             let owner = bricks.place(x, wide, &mut now);
