@@ -802,9 +802,9 @@ impl Decomposition {
     /// - with e the farthest any rank's own particle now lies outside its brick, a pair within
     ///   reach has one particle within reach + e of the other's rank's brick: covered while
     ///   every such particle is a ghost there (its ranks at the widening reach + e now are
-    ///   among those at M then, as they are without a look where it moved less than
-    ///   M − reach − e along every cut axis). Particles that settle or flow along a cut, or deep inside a
-    ///   brick, then cost no redistribution however far they move.
+    ///   among those at M then, which holds without a look where it moved less than
+    ///   M − reach − e along every cut axis). Particles that settle or flow along a cut, or
+    ///   deep inside a brick, then cost no redistribution however far they move.
     ///
     /// Every particle then stays with its rank, a little outside its brick.
     fn ghosts_still_cover(&self, sim: &Simulation) -> bool {
