@@ -230,6 +230,21 @@ fn bench_reports_speed_memory_and_the_minimal_model_gain() {
 }
 
 #[test]
+fn bench_runs_the_steps_asked_for_past_the_scenes_time_max() {
+    // settle-N's time_max is its 10000 steps
+    let out = dem()
+        .args(["bench", "settle-1000", "--steps", "10040", "--model-steps", "0", "--threads", "1"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let table = String::from_utf8(out).unwrap();
+    let row = table.lines().find(|l| l.starts_with("settle-1000")).unwrap_or_else(|| panic!("{table}"));
+    assert_eq!(row.split_whitespace().nth(3), Some("10040"), "{table}");
+}
+
+#[test]
 fn bench_runs_several_thread_counts_in_rounds_and_reports_the_speed_up() {
     let out = dem()
         .args(["bench", "settle-1000", "--steps", "100", "--model-steps", "0", "--threads", "1,2", "--repeat", "2"])

@@ -36,7 +36,7 @@ pub struct BenchArgs {
     /// in each round, and each one's speed-up over the first is the median of the rounds' ratios
     #[arg(long, value_name = "N[,N...]", value_delimiter = ',')]
     pub threads: Vec<usize>,
-    /// Steps per scene (default: the scene's own, 10000 for settle-N; t11 runs to its tmax)
+    /// Steps per scene, past its time_max if need be (default: the scene's own, 10000 for settle-N; t11 runs to its tmax)
     #[arg(long, value_name = "N")]
     pub steps: Option<u64>,
     /// Steps of the minimal-vs-full model comparison after each scene (0: skip)
@@ -196,7 +196,6 @@ pub fn run_scene(
     let with_output = script.with_output;
     let result = (|| {
         let (mut host, steps_of_scene) = script.load(&out, cache)?;
-        let steps = steps.or(steps_of_scene);
         let sim = host.simulation().clone();
         #[cfg(feature = "mpi")]
         if crate::mpi::Decomposition::launched() {
@@ -204,6 +203,13 @@ pub fn run_scene(
         }
         let mut writer = if with_output { OutputWriter::new(&out) } else { OutputWriter::disabled() };
         sim.borrow_mut().prepare().map_err(|e| e.to_string())?;
+        // steps asked for on the command line are run even past the scene's time_max (after
+        // `prepare`, which resolves an automatic time step)
+        if let Some(n) = steps {
+            let mut s = sim.borrow_mut();
+            s.time_max = s.time_max.max(s.time + (n as f64 + 1.0) * s.time_step);
+        }
+        let steps = steps.or(steps_of_scene);
         let mut ctl = RunControl { max_steps: steps, ..Default::default() };
         let built = sim.borrow().contacts.neighbors.builds;
         // the script's callbacks run as in `dem run` (T11's after_step opens the hourglass)
