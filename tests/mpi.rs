@@ -314,3 +314,35 @@ fn a_killed_rank_ends_the_run_within_seconds() {
     }
     assert!(killed.elapsed() < Duration::from_secs(10), "ended {:?} after the kill", killed.elapsed());
 }
+
+#[test]
+fn dem_bench_under_mpirun_measures_on_mpiruns_ranks_and_rank_0_reports() {
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().to_str().unwrap();
+    let args = ["bench", "settle-1000", "--steps", "300", "--model-steps", "0", "--cache", cache];
+    let out = mpirun(2, &[&args[..], &["--repeat", "2"]].concat()).output().unwrap();
+    let (table, log) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{log}");
+    // one table, from rank 0: the median of the two runs, on 2 ranks
+    let rows: Vec<Vec<&str>> =
+        table.lines().filter(|l| l.starts_with("settle-1000")).map(|l| l.split_whitespace().collect()).collect();
+    assert_eq!(rows.len(), 1, "{table}");
+    assert_eq!((rows[0][3], rows[0].last().copied()), ("300", Some("2")), "steps and ranks: {table}");
+    assert_eq!(log.matches("running settle-1000").count(), 1, "{log}");
+    // both runs end where the serial run does, to the bit
+    let energy = |text: &str| -> Vec<String> {
+        text.lines()
+            .filter_map(|l| Some(l.split_once("final kinetic energy ")?.1.split(' ').next()?.to_string()))
+            .collect()
+    };
+    let serial_log = ok(serial(&[&args[..], &["--threads", "1"]].concat()));
+    let e = energy(&serial_log);
+    assert_eq!(e.len(), 1, "{serial_log}");
+    assert_eq!(energy(&log), [e[0].clone(), e[0].clone()], "{log}");
+    // the ranks are mpirun's: --ranks is refused, once, with what to do instead
+    let out = mpirun(2, &[&args[..], &["--ranks", "2"]].concat()).output().unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert_eq!(log.matches("leave out --ranks").count(), 1, "{log}");
+}

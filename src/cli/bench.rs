@@ -12,7 +12,11 @@
 //! with the contacts), the neighbour list's builds in the timed steps (rank 0's under MPI),
 //! threads, and what the scene-minimal model saves: the settled state stepped
 //! on with the model the scene needs and with the full one (`full/min`, [`study::model::compare`]).
+//! `--ranks 1,2` runs each scene under `mpirun` as well; `mpirun -np K dem bench …` itself
+//! measures on those K ranks, in their processes (rank 0 prints; the peak memory is rank 0's,
+//! from the start of each run).
 
+use super::run::reports;
 use crate::io::OutputWriter;
 use crate::run::{RunControl, run};
 use crate::script::{Limits, ScriptHost};
@@ -51,7 +55,8 @@ pub struct BenchArgs {
     #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
     /// MPI ranks (`mpirun -np N` of a build with the `mpi` feature; default 1: no mpirun).
-    /// Several (`1,2`) run like several thread counts; each rank runs `--threads` threads
+    /// Several (`1,2`) run like several thread counts; each rank runs `--threads` threads.
+    /// Under `mpirun -np N dem bench`, leave it out: the scenes run on mpirun's N ranks
     #[arg(long, value_name = "N[,N...]", value_delimiter = ',')]
     pub ranks: Vec<usize>,
     /// Run one scene in this process and print its result line (used by the parent)
@@ -189,6 +194,8 @@ pub fn run_scene(
     model_steps: u64,
     cache: &Path,
 ) -> Result<Option<BenchResult>, String> {
+    // the peak from here on (a process under mpirun measures its runs one after another)
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
     let baseline = memory("VmRSS:");
     let out = std::env::temp_dir().join(format!("dem-bench-{}-{scene}", std::process::id()));
     let script = scene_script(scene)?;
@@ -470,12 +477,25 @@ fn model_cell(r: &BenchResult) -> String {
 }
 
 pub fn main(args: BenchArgs) -> i32 {
-    // a child under mpirun is one rank of the scene
+    // a child, or `dem bench` itself under mpirun, measures here: one rank of the scene
+    let here = args.child || crate::domain::launched_by_mpirun();
     #[cfg(feature = "mpi")]
-    let _universe = if args.child { crate::mpi::start() } else { None };
-    // a child runs on its one thread count; the parent only waits
-    let pool = if args.child { args.threads.first().copied() } else { None };
+    let _universe = if here { crate::mpi::start() } else { None };
+    // one that measures here runs on its one thread count; a parent only waits
+    let pool = if here { args.threads.first().copied() } else { None };
     super::run::exit_code_in_pool(pool, || bench(&args))
+}
+
+/// Run `scene` in this process ([`run_scene`]); an error stops the other ranks too, which may
+/// wait for this one.
+fn run_here(scene: &str, args: &BenchArgs) -> Result<Option<BenchResult>, String> {
+    run_scene(scene, args.steps, args.model_steps, &cache_dir(args)).inspect_err(|e| {
+        eprintln!("{e}");
+        #[cfg(feature = "mpi")]
+        if crate::mpi::Decomposition::launched() {
+            crate::mpi::Decomposition::abort(1);
+        }
+    })
 }
 
 fn bench(args: &BenchArgs) -> i32 {
@@ -488,22 +508,25 @@ fn bench(args: &BenchArgs) -> i32 {
             eprintln!("--child needs a scene");
             return 2;
         };
-        return match run_scene(scene, args.steps, args.model_steps, &cache_dir(args)) {
+        return match run_here(scene, args) {
             Ok(Some(r)) => {
                 println!("{}", r.line());
                 0
             }
             Ok(None) => 0,
-            Err(e) => {
-                eprintln!("{e}");
-                // the other ranks may wait for this one
-                #[cfg(feature = "mpi")]
-                if crate::mpi::Decomposition::launched() {
-                    crate::mpi::Decomposition::abort(1);
-                }
-                1
-            }
+            Err(_) => 1,
         };
+    }
+    // under mpirun every rank measures each run here, together (rank 0 reports): the ranks are
+    // mpirun's, on one thread count
+    let under_mpirun = crate::domain::launched_by_mpirun();
+    if under_mpirun && (!args.ranks.is_empty() || args.threads.len() > 1) {
+        if reports() {
+            eprintln!(
+                "under mpirun, dem bench runs on mpirun's ranks with one --threads count: leave out --ranks (`dem bench --ranks 1,2` starts mpirun itself)"
+            );
+        }
+        return 2;
     }
     let scenes: Vec<String> = if args.scenes.is_empty() {
         ["settle-1000", "settle-8000", "settle-64000", "chute-8000", "t11"].iter().map(|s| s.to_string()).collect()
@@ -534,13 +557,19 @@ fn bench(args: &BenchArgs) -> i32 {
             failed = true;
             continue;
         }
-        eprintln!("running {scene} ...");
+        if reports() {
+            eprintln!("running {scene} ...");
+        }
         // runs[k]: the runs on counts[k] threads, one a round
         let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); counts.len()];
         'rounds: for _ in 0..args.repeat.max(1) {
             for (k, &(threads, ranks)) in counts.iter().enumerate() {
-                match run_child(scene, threads, ranks, args) {
-                    Ok(r) => {
+                let run =
+                    if under_mpirun { run_here(scene, args) } else { run_child(scene, threads, ranks, args).map(Some) };
+                match run {
+                    // another rank's share of a run that rank 0 measures
+                    Ok(None) => {}
+                    Ok(Some(r)) => {
                         eprintln!(
                             "  {}: {:.3} s, {:.2} M particle-steps/s; final kinetic energy {:.6e} J (rotational {:.6e} J), mean z {:.6e} m",
                             r.layout(),
@@ -585,6 +614,9 @@ fn bench(args: &BenchArgs) -> i32 {
                 results.push(median);
             }
         }
+    }
+    if !reports() {
+        return i32::from(failed);
     }
     print!("{}", table(&results));
     if !spreads.is_empty() {

@@ -107,7 +107,7 @@ pub(super) fn refuse_ranks_without_mpi() -> Result<(), Failure> {
 }
 
 /// Whether this process reports: a serial run, or rank 0 of a decomposed one.
-fn reports() -> bool {
+pub(super) fn reports() -> bool {
     #[cfg(feature = "mpi")]
     if decomposed() {
         return crate::mpi::Decomposition::writes();
