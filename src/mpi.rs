@@ -25,7 +25,8 @@
 //! what moves along a cut or deep inside a brick does not count); otherwise
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
-//! how many ranks share its machine, which it did at each rebuild (and the drift its lists age beyond), and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
+//! how many ranks share its machine, which it did at each rebuild (and the drift its lists age
+//! beyond, and how long it waited for the other ranks since the cut), and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
 //! every chance (the first rebuild [`REBALANCE_EVERY`] steps after a cut), however even the
 //! ranks' times (for tests: a re-cut then falls on steps known in advance).
 //!
@@ -1104,14 +1105,18 @@ impl Domain for Decomposition {
         self.choose_active_ghosts(sim);
         if self.trace {
             let v = sim.contacts.neighbors.drift_velocity();
+            // the waits say which rank is the slower one, and by how much
             trace_line(format_args!(
-                "step {} rank {}: {how} in {:.3} ms, lists age beyond a drift of ({:.4}, {:.4}, {:.4}) m/s",
+                "step {} rank {}: {how} in {:.3} ms, lists age beyond a drift of ({:.4}, {:.4}, {:.4}) m/s; \
+                 waited for other ranks {:.3} s of the {:.3} s since the bricks were cut",
                 sim.steps,
                 self.rank,
                 t0.elapsed().as_secs_f64() * 1e3,
                 v.x,
                 v.y,
-                v.z
+                v.z,
+                self.waited_ns.load(Relaxed) as f64 * 1e-9,
+                self.clock.elapsed().as_secs_f64()
             ));
         }
     }
