@@ -553,7 +553,9 @@ fn bench(args: &BenchArgs) -> i32 {
     let mut failed = false;
     for scene in &scenes {
         if Path::new(scene).extension().is_some_and(|e| e == "rhai") && !PathBuf::from(scene).exists() {
-            eprintln!("{scene}: no such file");
+            if reports() {
+                eprintln!("{scene}: no such file");
+            }
             failed = true;
             continue;
         }
