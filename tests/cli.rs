@@ -9,6 +9,11 @@ fn dem() -> Command {
     Command::cargo_bin("dem").unwrap()
 }
 
+/// The standard output of `dem ARGS`, which must succeed.
+fn stdout_of(args: &[&str]) -> String {
+    String::from_utf8(dem().args(args).assert().success().get_output().stdout.clone()).unwrap()
+}
+
 /// Split a `.data` file into blocks, checking every header and line shape.
 fn data_blocks(path: &Path, columns: usize) -> usize {
     let text = std::fs::read_to_string(path).unwrap();
@@ -199,14 +204,7 @@ fn set_overrides_a_declared_constant_and_lists_the_names_otherwise() {
 
 #[test]
 fn bench_reports_speed_memory_and_the_minimal_model_gain() {
-    let out = dem()
-        .args(["bench", "settle-1000", "t11", "--steps", "200", "--model-steps", "50", "--threads", "1"])
-        .assert()
-        .success()
-        .get_output()
-        .stdout
-        .clone();
-    let table = String::from_utf8(out).unwrap();
+    let table = stdout_of(&["bench", "settle-1000", "t11", "--steps", "200", "--model-steps", "50", "--threads", "1"]);
     let row = |scene: &str| -> Vec<String> {
         let line = table.lines().find(|l| l.starts_with(scene)).unwrap_or_else(|| panic!("{scene} row in\n{table}"));
         line.split_whitespace().map(str::to_string).collect()
@@ -232,14 +230,7 @@ fn bench_reports_speed_memory_and_the_minimal_model_gain() {
 #[test]
 fn bench_runs_the_steps_asked_for_past_the_scenes_time_max() {
     // settle-N's time_max is its 10000 steps
-    let out = dem()
-        .args(["bench", "settle-1000", "--steps", "10040", "--model-steps", "0", "--threads", "1"])
-        .assert()
-        .success()
-        .get_output()
-        .stdout
-        .clone();
-    let table = String::from_utf8(out).unwrap();
+    let table = stdout_of(&["bench", "settle-1000", "--steps", "10040", "--model-steps", "0", "--threads", "1"]);
     let row = table.lines().find(|l| l.starts_with("settle-1000")).unwrap_or_else(|| panic!("{table}"));
     assert_eq!(row.split_whitespace().nth(3), Some("10040"), "{table}");
 }
