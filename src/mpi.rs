@@ -26,9 +26,10 @@
 //! the particles are redistributed: they change owner, with the springs of their contacts and
 //! their wall contacts, and the ghosts are chosen again. `DEM_MPI_TRACE=1` makes each rank say
 //! how many ranks share its machine, which it did at each rebuild (and the drift its lists age
-//! beyond, and how long it waited for the other ranks since the cut), and what moved; `DEM_MPI_RECUT=1` cuts the bricks again at
-//! every chance (the first rebuild [`REBALANCE_EVERY`] steps after a cut), however even the
-//! ranks' times (for tests: a re-cut then falls on steps known in advance).
+//! beyond, and how long it waited for the other ranks since the cut), and what moved;
+//! `DEM_MPI_RECUT=1` cuts the bricks again at every chance (the first rebuild
+//! [`REBALANCE_EVERY`] steps after a cut), however even the ranks' times (for tests: a re-cut
+//! then falls on steps known in advance).
 //!
 //! **The same bits.** Every particle carries its place in the whole scene's storage order (a
 //! key: its serial storage index until the first memory reorder, then its (cell, id) key of
